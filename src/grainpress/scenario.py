@@ -39,6 +39,7 @@ from .errors import ScenarioError
 
 #: kind name -> "module:ClassName" of its scenario model.  Engines add themselves here.
 KINDS: dict[str, str] = {}
+KINDS["layer"] = "grainpress.layer.scenario:LayerScenario"
 
 
 class Model(BaseModel):
@@ -134,7 +135,8 @@ def parse_scenario(text: str, source: str = "scenario") -> Model:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: TOML syntax error: {exc}") from None
+        where = f", after line {len(text.splitlines())}" if "end of document" in str(exc) else ""
+        raise ScenarioError(f"{source}: TOML syntax error: {exc}{where}") from None
     return scenario_from_dict(data, source)
 
 
