@@ -11,7 +11,7 @@ from pathlib import Path
 import meshio
 import pytest
 
-from conftest import subprocess_env, to_toml, toy_cli
+from run_helpers import subprocess_env, to_toml, toy_cli
 from grainpress import cli
 from grainpress.io import load_run
 from grainpress.io.text import read_lammps_dump, read_xyzr

@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import subprocess_env
+from run_helpers import SRC, subprocess_env
 from grainpress.errors import RunDirectoryError
 from grainpress.io import checkpoint as ck
 from grainpress.io.h5tree import read_tree, write_tree
@@ -126,8 +126,6 @@ print(len(seen), len(set(seen)), seen[-1])
 
 
 def test_series_readable_by_another_process_while_writing(tmp_path):
-    from conftest import SRC
-
     path = tmp_path / "series.h5"
     w = SeriesWriter(path, flush_rows=10, flush_seconds=0.0)
     w.append({"step": 0, "value": 0.0})

@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel, TypeAdapter, ValidationError
 
-from conftest import to_toml
+from run_helpers import to_toml
 from grainpress import cli
 from grainpress import scenario as sc
 from grainpress.errors import ScenarioError

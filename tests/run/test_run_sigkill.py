@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from conftest import subprocess_env, to_toml, toy_cli
+from run_helpers import subprocess_env, to_toml, toy_cli
 from grainpress import runner
 from grainpress.io import load_run
 from grainpress.io.checkpoint import list_checkpoints, load_latest_checkpoint, read_checkpoint

@@ -14,7 +14,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from conftest import subprocess_env, to_toml, toy_cli
+from run_helpers import subprocess_env, to_toml, toy_cli
 from grainpress import runner
 from grainpress.campaign.sweep import campaign_from_dict, load_campaign, plan_runs, sweep
 from grainpress.errors import ScenarioError
