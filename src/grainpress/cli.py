@@ -7,10 +7,12 @@
     grainpress sweep CAMPAIGN.toml [--scheduler ADDRESS] [--workers N]
     grainpress report RUN_DIR                        (re)write report.md and its figures
     grainpress export RUN_DIR --format vtk|csv|xyzr|lammps [-o DIR]
+    grainpress check [CASE ...]                      few-second regression set vs stored values
 
 Exit status: 0 done; 2 a user error (one message on stderr, no traceback); 3 stopped by
 ``--max-steps`` / ``--max-wall-seconds`` (checkpoint written, ``resume`` continues);
-130 / 143 stopped by SIGINT / SIGTERM (checkpoint written); 1 some sweep runs failed.
+130 / 143 stopped by SIGINT / SIGTERM (checkpoint written); 1 some sweep runs or check
+cases failed.
 """
 
 from __future__ import annotations
@@ -168,6 +170,13 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_check(args) -> int:
+    from .check import run_checks
+
+    results = run_checks(args.cases or None)
+    return 0 if all(r.passed for r in results) else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="grainpress", description="A numerical laboratory for granular compaction.")
     parser.add_argument("--version", action="version", version=f"grainpress {__version__}")
@@ -212,6 +221,10 @@ def build_parser() -> argparse.ArgumentParser:
                                                          "RUN_DIR/vtk for vtk)")
     p.add_argument("--step", type=int, default=None, help="only the snapshot of this step")
     p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("check", help="run the few-second regression set against stored reference values")
+    p.add_argument("cases", nargs="*", metavar="CASE", help="only these cases (default: all)")
+    p.set_defaults(func=cmd_check)
     return parser
 
 
