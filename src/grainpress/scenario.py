@@ -40,6 +40,10 @@ from .errors import ScenarioError
 #: kind name -> "module:ClassName" of its scenario model.  Engines add themselves here.
 KINDS: dict[str, str] = {}
 KINDS["layer"] = "grainpress.layer.scenario:LayerScenario"
+KINDS["dem"] = "grainpress.dem.scenario:DemScenario"
+KINDS["fem"] = "grainpress.fem.scenario:FemScenario"
+KINDS["lab"] = "grainpress.protocols.scenario:LabScenario"
+KINDS["bonded"] = "grainpress.bonded.scenario:BondedScenario"
 
 
 class Model(BaseModel):

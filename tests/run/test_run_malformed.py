@@ -99,7 +99,12 @@ def _copy(d):
 
 
 def _invalid_values(cls, base, path, field):
-    """Values that make the full scenario invalid when put at ``path``."""
+    """Values that make the full scenario invalid when put at ``path``, as two lists:
+    those the field itself rejects, and those only a cross-field (model) check rejects.
+
+    A cross-field check runs only once every field is valid, so a cross-field value is
+    used as the only fault of a case (with other faults its message may rightly not come).
+    """
     candidates = list(_GENERIC_BAD)
     for m in field.metadata:
         for attr, delta in (("ge", -1), ("gt", 0), ("le", 1), ("lt", 0)):
@@ -108,26 +113,24 @@ def _invalid_values(cls, base, path, field):
                 candidates += [bound + delta, bound + delta * max(1e-6 * abs(bound), 1e-9)]
                 if delta == 0:
                     candidates.append(bound)
-    adapter = TypeAdapter(typing.Annotated[(field.annotation, *field.metadata)]) if field.metadata else None
-    bad = []
+    annotation = typing.Annotated[(field.annotation, *field.metadata)] if field.metadata else field.annotation
+    adapter = TypeAdapter(annotation)
+    bad, cross = [], []
     for value in candidates:
         if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 2**63:
             continue
-        if adapter is not None:
-            try:
-                adapter.validate_python(value)
-                continue  # valid for the field itself
-            except ValidationError:
-                pass
-            except Exception:
-                pass
+        try:
+            adapter.validate_python(value)
+            field_valid = True
+        except Exception:
+            field_valid = False
         data = _copy(base)
         _set(data, path, value)
         try:
             cls.model_validate(data)
         except Exception:
-            bad.append(value)
-    return bad
+            (cross if field_valid else bad).append(value)
+    return bad, cross
 
 
 class KindCase:
@@ -139,8 +142,9 @@ class KindCase:
             return
         leaves, self.tables = _walk(self.cls, self.base)
         self.leaves = [(p, f) for p, f, is_table in leaves]
-        self.bad = {p: _invalid_values(self.cls, self.base, p, f) for p, f in self.leaves}
-        self.bad = {p: v for p, v in self.bad.items() if v}
+        found = {p: _invalid_values(self.cls, self.base, p, f) for p, f in self.leaves}
+        self.bad = {p: v[0] for p, v in found.items() if v[0]}
+        self.cross = {p: v[1] for p, v in found.items() if v[1]}
         self.required = [p for p, f in self.leaves if f.is_required()]
         self.text = to_toml(self.base)
 
@@ -168,6 +172,10 @@ def malformed(draw, case: KindCase):
     data = _copy(case.base)
     choice = draw(st.sampled_from(["values", "values", "values", "unknown", "table", "kind_missing",
                                    "kind_bad", "required", "syntax", "syntax"]))
+    if choice == "values" and case.cross and draw(st.integers(0, 3)) == 0:
+        p = draw(st.sampled_from(sorted(case.cross)))
+        _set(data, p, draw(st.sampled_from(case.cross[p])))
+        return to_toml(data), data, [dotted(p)]
     if choice == "values" and case.bad:
         paths = draw(st.lists(st.sampled_from(sorted(case.bad)), min_size=1, max_size=3, unique=True))
         paths = [p for p in paths if not any(q != p and p[:len(q)] == q for q in paths)]
@@ -211,9 +219,18 @@ def malformed(draw, case: KindCase):
     return to_toml(data), data, ["kind"]
 
 
+def _names(message: str, path: str) -> bool:
+    """The message names ``a.b.c`` as the dotted path, or (a cross-field check of table
+    ``a.b``) as the table's location followed by the key ``c`` in its text."""
+    if path in message:
+        return True
+    table, _, key = path.rpartition(".")
+    return bool(table) and any(line.strip().startswith(table + ":") and key in line for line in message.splitlines())
+
+
 def _check(message: str, expected: list[str]):
     for needle in expected:
-        assert needle in message, f"message does not name {needle!r}:\n{message}"
+        assert _names(message, needle), f"message does not name {needle!r}:\n{message}"
     assert "Traceback" not in message
 
 

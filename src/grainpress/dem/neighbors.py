@@ -1,0 +1,353 @@
+"""Neighbour search: cell list + Verlet pair list with a skin, contact history merge.
+
+The pair list holds every pair ``(a, b)``, ``a < b``, whose surface gap is below the skin
+``s`` at the last rebuild: ``|x_b - x_a| < r_a + r_b + s`` (minimum image in the periodic
+directions).  It stays valid while no gap can have closed by more than ``s``, i.e. while
+
+    2 * max_i |u_i| + eps_affine * (2 r_max + s) < s,
+
+where ``u_i`` is particle i's displacement since the rebuild, not counting the affine
+motion of a deforming periodic cell, and ``eps_affine`` the largest relative change of a
+cell length since the rebuild (without a deforming cell this is the usual "rebuild when
+some particle has moved more than half the skin").
+
+Search (O(N)): particles are binned in a uniform grid of cubic-ish cells of side
+``h >= 2 r_min + s``; particle ``i`` scans the cells within ``2 r_i + s`` of its centre and
+keeps only partners that are not larger (``r_j < r_i``, ties broken by index).  Each pair
+is so found exactly once, by its larger particle, and a size ratio of 6 or more costs only
+the few large particles a wider scan (a single grid sized for the largest particle would
+put hundreds of small ones in every cell).
+
+Layout (all int64): pairs sorted by ``(a, b)``; ``row_start[a] .. row_start[a+1]`` are the
+pairs whose first particle is ``a``; ``tr_start[b] .. tr_start[b+1]`` index (through
+``tr_index``) the pairs whose second particle is ``b``, in increasing pair order.  The
+per-particle gather of contact forces walks these two lists in this fixed order, which
+is what makes the parallel force sum independent of the thread count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True, error_model="numpy")
+def _grid_geometry(pos, n, periodic, cell_lo, cell_size, h_min, max_cells):
+    """Grid origin, number of cells and cell side per dimension (cells >= h_min, at most
+    max_cells of them)."""
+    lo = np.empty(3)
+    length = np.empty(3)
+    for d in range(3):
+        if periodic[d]:
+            lo[d] = cell_lo[d]
+            length[d] = cell_size[d]
+        else:
+            mn = np.inf
+            mx = -np.inf
+            for i in range(n):
+                v = pos[i, d]
+                if v < mn:
+                    mn = v
+                if v > mx:
+                    mx = v
+            if n == 0:
+                mn = 0.0
+                mx = 0.0
+            lo[d] = mn
+            length[d] = max((mx - mn) * (1.0 + 1e-12), h_min)
+    h = h_min
+    nc = np.empty(3, dtype=np.int64)
+    side = np.empty(3)
+    while True:
+        total = 1
+        for d in range(3):
+            k = int(length[d] / h)
+            if k < 1:
+                k = 1
+            nc[d] = k
+            side[d] = length[d] / k
+            total *= k
+        if total <= max_cells:
+            break
+        h *= 1.25
+    return lo, nc, side
+
+
+@njit(cache=True, error_model="numpy")
+def _cell_of(x, lo, nc, side, periodic):
+    c = np.empty(3, dtype=np.int64)
+    for d in range(3):
+        f = np.floor((x[d] - lo[d]) / side[d])
+        if periodic[d]:
+            k = int(f) % nc[d]
+        else:
+            k = int(min(max(f, 0.0), nc[d] - 1.0))
+        c[d] = k
+    return c
+
+
+@njit(cache=True, error_model="numpy")
+def bin_particles(pos, periodic, cell_lo, cell_size, h_min, max_cells):
+    """Counting sort of the particles into cells.
+
+    Returns ``(lo, nc, side, cell_start, cell_items, cell_of)``: the particles of cell ``c``
+    (flat index ``(cx * ny + cy) * nz + cz``) are ``cell_items[cell_start[c]:cell_start[c+1]]``
+    in increasing particle index.
+    """
+    n = pos.shape[0]
+    lo, nc, side = _grid_geometry(pos, n, periodic, cell_lo, cell_size, h_min, max_cells)
+    ncell = nc[0] * nc[1] * nc[2]
+    cell_of = np.empty(n, dtype=np.int64)
+    counts = np.zeros(ncell + 1, dtype=np.int64)
+    for i in range(n):
+        c = _cell_of(pos[i], lo, nc, side, periodic)
+        f = (c[0] * nc[1] + c[1]) * nc[2] + c[2]
+        cell_of[i] = f
+        counts[f + 1] += 1
+    for c in range(ncell):
+        counts[c + 1] += counts[c]
+    cell_start = counts.copy()
+    fill = counts[:-1].copy()
+    cell_items = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        f = cell_of[i]
+        cell_items[fill[f]] = i
+        fill[f] += 1
+    return lo, nc, side, cell_start, cell_items, cell_of
+
+
+@njit(cache=True, error_model="numpy")
+def _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, out, write_at):
+    """Partners of particle i that are not larger than i; writes them at out[write_at:] if
+    out is non-empty.  Returns the count."""
+    xi0 = pos[i, 0]
+    xi1 = pos[i, 1]
+    xi2 = pos[i, 2]
+    ri = radius[i]
+    reach = 2.0 * ri + skin
+    first = np.empty(3, dtype=np.int64)
+    count = np.empty(3, dtype=np.int64)
+    for d in range(3):
+        fa = np.floor((pos[i, d] - reach - lo[d]) / side[d])
+        fb = np.floor((pos[i, d] + reach - lo[d]) / side[d])
+        if not periodic[d]:
+            fa = min(max(fa, -1.0), nc[d] + 0.0)
+            fb = min(max(fb, -1.0), nc[d] + 0.0)
+        a = int(fa)
+        b = int(fb)
+        if periodic[d]:
+            if b - a + 1 >= nc[d]:
+                a = 0
+                b = nc[d] - 1
+            first[d] = a
+            count[d] = b - a + 1
+        else:
+            if a < 0:
+                a = 0
+            if b > nc[d] - 1:
+                b = nc[d] - 1
+            first[d] = a
+            count[d] = b - a + 1 if b >= a else 0
+    found = 0
+    write = out.shape[0] > 0
+    per0 = periodic[0]
+    per1 = periodic[1]
+    per2 = periodic[2]
+    L0 = cell_size[0]
+    L1 = cell_size[1]
+    L2 = cell_size[2]
+    iL0 = 1.0 / L0 if per0 else 0.0
+    iL1 = 1.0 / L1 if per1 else 0.0
+    iL2 = 1.0 / L2 if per2 else 0.0
+    for ix in range(count[0]):
+        cx = first[0] + ix
+        if periodic[0]:
+            cx = cx % nc[0]
+        for iy in range(count[1]):
+            cy = first[1] + iy
+            if periodic[1]:
+                cy = cy % nc[1]
+            for iz in range(count[2]):
+                cz = first[2] + iz
+                if periodic[2]:
+                    cz = cz % nc[2]
+                c = (cx * nc[1] + cy) * nc[2] + cz
+                for q in range(cell_start[c], cell_start[c + 1]):
+                    j = cell_items[q]
+                    rj = radius[j]
+                    if rj > ri or (rj == ri and j <= i):
+                        continue
+                    d0 = pos[j, 0] - xi0
+                    d1 = pos[j, 1] - xi1
+                    d2 = pos[j, 2] - xi2
+                    if per0:
+                        d0 -= L0 * np.rint(d0 * iL0)
+                    if per1:
+                        d1 -= L1 * np.rint(d1 * iL1)
+                    if per2:
+                        d2 -= L2 * np.rint(d2 * iL2)
+                    cut = ri + rj + skin
+                    if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
+                        if write:
+                            out[write_at + found] = j
+                        found += 1
+    return found
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _find_pairs(pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items):
+    n = pos.shape[0]
+    empty = np.empty(0, dtype=np.int64)
+    counts = np.zeros(n + 1, dtype=np.int64)
+    for i in prange(n):
+        counts[i + 1] = _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, empty, 0)
+    for i in range(n):
+        counts[i + 1] += counts[i]
+    partner = np.empty(counts[n], dtype=np.int64)
+    for i in prange(n):
+        _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, partner, counts[i])
+    return counts, partner
+
+
+@njit(cache=True, error_model="numpy")
+def _canonical_csr(n, finder_start, partner):
+    """From pairs (finder i, partner j) build the sorted (a<b) list and both CSR indices."""
+    m = partner.shape[0]
+    row_count = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        for q in range(finder_start[i], finder_start[i + 1]):
+            j = partner[q]
+            a = i if i < j else j
+            row_count[a + 1] += 1
+    for a in range(n):
+        row_count[a + 1] += row_count[a]
+    row_start = row_count
+    fill = row_start[:-1].copy()
+    pairs = np.empty((m, 2), dtype=np.int64)
+    for i in range(n):
+        for q in range(finder_start[i], finder_start[i + 1]):
+            j = partner[q]
+            if i < j:
+                a = i
+                b = j
+            else:
+                a = j
+                b = i
+            pairs[fill[a], 0] = a
+            pairs[fill[a], 1] = b
+            fill[a] += 1
+    # insertion sort of each row by b (rows are short)
+    for a in range(n):
+        s = row_start[a]
+        e = row_start[a + 1]
+        for k in range(s + 1, e):
+            v = pairs[k, 1]
+            t = k - 1
+            while t >= s and pairs[t, 1] > v:
+                pairs[t + 1, 1] = pairs[t, 1]
+                t -= 1
+            pairs[t + 1, 1] = v
+    tr_start, tr_index = transpose_index(n, pairs)
+    return pairs, row_start, tr_start, tr_index
+
+
+@njit(cache=True, error_model="numpy")
+def transpose_index(n, pairs):
+    """CSR of the pairs by their second particle, pair indices increasing within a row."""
+    m = pairs.shape[0]
+    tr_start = np.zeros(n + 1, dtype=np.int64)
+    for k in range(m):
+        tr_start[pairs[k, 1] + 1] += 1
+    for b in range(n):
+        tr_start[b + 1] += tr_start[b]
+    fill = tr_start[:-1].copy()
+    tr_index = np.empty(m, dtype=np.int64)
+    for k in range(m):
+        b = pairs[k, 1]
+        tr_index[fill[b]] = k
+        fill[b] += 1
+    return tr_start, tr_index
+
+
+@njit(cache=True, error_model="numpy")
+def row_starts(n, pairs):
+    """CSR row starts of a pair list sorted by its first column."""
+    row_start = np.zeros(n + 1, dtype=np.int64)
+    for k in range(pairs.shape[0]):
+        row_start[pairs[k, 0] + 1] += 1
+    for a in range(n):
+        row_start[a + 1] += row_start[a]
+    return row_start
+
+
+def build_pair_list(pos, radius, skin, periodic, cell_lo, cell_size, h_min=None, max_cells=None):
+    """Verlet pair list of a configuration.
+
+    Returns ``(pairs, row_start, tr_start, tr_index, cell_items)``; ``cell_items`` is the
+    particle order by cell (the permutation used for spatial reordering).
+    """
+    n = pos.shape[0]
+    periodic = np.asarray(periodic, dtype=np.bool_)
+    if h_min is None:
+        h_min = 2.0 * float(radius.min()) + skin if n else 1.0
+    if max_cells is None:
+        max_cells = max(8 * n, 1)
+    lo, nc, side, cell_start, cell_items, _ = bin_particles(
+        pos, periodic, np.asarray(cell_lo, float), np.asarray(cell_size, float), float(h_min), int(max_cells)
+    )
+    finder_start, partner = _find_pairs(pos, radius, float(skin), periodic, np.asarray(cell_size, float), lo, nc, side, cell_start, cell_items)
+    pairs, row_start, tr_start, tr_index = _canonical_csr(n, finder_start, partner)
+    return pairs, row_start, tr_start, tr_index, cell_items
+
+
+@njit(cache=True, error_model="numpy")
+def merge_history(old_pairs, old_hist, new_pairs, n):
+    """Carry the tangential history of pairs present in both sorted lists (keys a*n+b)."""
+    m_new = new_pairs.shape[0]
+    w = old_hist.shape[1]
+    hist = np.zeros((m_new, w))
+    p = 0
+    m_old = old_pairs.shape[0]
+    for k in range(m_new):
+        key = new_pairs[k, 0] * n + new_pairs[k, 1]
+        while p < m_old and old_pairs[p, 0] * n + old_pairs[p, 1] < key:
+            p += 1
+        if p < m_old and old_pairs[p, 0] * n + old_pairs[p, 1] == key:
+            for c in range(w):
+                hist[k, c] = old_hist[p, c]
+    return hist
+
+
+@njit(cache=True, error_model="numpy")
+def relabel_pairs(pairs, hist, inverse):
+    """Pairs and their history after particle i became inverse[i]; re-canonicalised and
+    sorted by key.  History vectors live on the first particle, so a swap negates them."""
+    m = pairs.shape[0]
+    n = inverse.shape[0]
+    out = np.empty_like(pairs)
+    h = hist.copy()
+    keys = np.empty(m, dtype=np.int64)
+    for k in range(m):
+        a = inverse[pairs[k, 0]]
+        b = inverse[pairs[k, 1]]
+        if a > b:
+            a, b = b, a
+            for c in range(h.shape[1]):
+                h[k, c] = -h[k, c]
+        out[k, 0] = a
+        out[k, 1] = b
+        keys[k] = a * n + b
+    order = np.argsort(keys, kind="mergesort")
+    return out[order], h[order]
+
+
+def brute_force_pairs(pos, radius, skin, periodic, cell_size):
+    """Reference O(N^2) pair list (for tests): sorted (a<b) pairs within r_a + r_b + skin."""
+    d = pos[None, :, :] - pos[:, None, :]
+    for k in range(3):
+        if periodic[k]:
+            d[..., k] -= cell_size[k] * np.rint(d[..., k] / cell_size[k])
+    dist2 = (d * d).sum(-1)
+    cut = radius[:, None] + radius[None, :] + skin
+    a, b = np.nonzero(np.triu(dist2 < cut * cut, k=1))
+    return np.stack([a, b], axis=1).astype(np.int64)

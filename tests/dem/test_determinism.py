@@ -1,0 +1,110 @@
+"""Bitwise reproducibility (threads, runs, restarts), time-step checks, blow-up detection."""
+
+import numpy as np
+import pytest
+
+from grainpress.dem import Material, Particles, PlaneWall, Simulation, open_box
+from grainpress.dem.packing import place_random
+from grainpress.errors import ScenarioError, SimulationError
+from grainpress.scenario import scenario_from_dict
+
+
+def _box_sim(seed=7, n=400, chunk=64, **kw):
+    rng = np.random.default_rng(seed)
+    r = 1e-3 * rng.uniform(1, 2, n)
+    box = np.array([0.02, 0.02, 0.06])
+    pos = place_random(rng, r, np.zeros(3), box)
+    p = Particles.create(pos, r, density=2650.0)
+    p.velocity[:] = rng.normal(0, 0.5, (n, 3))
+    walls = open_box(np.zeros(3), box, friction=0.2)
+    return Simulation(p, [Material(kn=3e3, friction=0.4, beta_n=0.2, beta_s=0.1)], walls=walls, gravity=(0, 0, -9.81),
+                      local_damping=0.05, chunk=chunk, **kw)
+
+
+def _fingerprint(sim):
+    p = sim.particles
+    return [p.position.copy(), p.velocity.copy(), p.angular_velocity.copy(), sim.hist.copy(), sim.acc.copy(), sim.wall_force.copy()]
+
+
+def test_one_and_two_threads_bitwise_identical():
+    """The one-thread scatter path and the two-thread compute-then-gather path (small
+    chunks, so that several chunks run in parallel) give the same bits."""
+    a = _box_sim()
+    a.threads = 1
+    a.run(3000)
+    b = _box_sim()
+    b.threads = 2
+    b.run(3000)
+    assert a.energy()["dissipated_friction"] > 0 and a.rebuilds > 2
+    for x, y in zip(_fingerprint(a), _fingerprint(b)):
+        assert np.array_equal(x, y)
+
+
+def test_run_to_run_identical():
+    a = _box_sim()
+    a.run(500)
+    b = _box_sim()
+    b.run(500)
+    for x, y in zip(_fingerprint(a), _fingerprint(b)):
+        assert np.array_equal(x, y)
+
+
+def _scenario(**over):
+    d = {"kind": "dem", "run": {"seed": 3},
+         "particles": {"count": 300, "radius": 1e-3, "radius_max": 1.5e-3, "region_hi": [0.02, 0.02, 0.04]},
+         "material": {"kn": 5e3, "friction": 0.5, "beta_n": 0.3},
+         "domain": {"hi": [0.02, 0.02, 0.05]},
+         "walls": [{"kind": "plane", "point": [0, 0, 0.045], "normal": [0, 0, -1], "velocity": [0, 0, -0.02], "friction": 0.1}],
+         "integration": {"local_damping": 0.05},
+         "end": {"duration": 0.05}}
+    d.update(over)
+    return scenario_from_dict(d)
+
+
+def test_state_restored_into_fresh_engine_continues_bitwise():
+    """get_state -> set_state on a freshly built engine: the continuation is identical
+    bit for bit (positions, velocities, spins, contact history, energies, walls, rows)."""
+    sc = _scenario()
+    a = sc.build()
+    a.advance(700)
+    state = a.get_state()
+    b = sc.build()
+    b.set_state(state)
+    a.advance(900)
+    b.advance(900)
+    assert a.sim.rebuilds > 3
+    for x, y in zip(_fingerprint(a.sim), _fingerprint(b.sim)):
+        assert np.array_equal(x, y)
+    assert a.record() == b.record()
+    sa, sb = a.get_state(), b.get_state()
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        assert np.array_equal(np.asarray(sa[k]), np.asarray(sb[k])), k
+
+
+def test_time_step_reported_and_too_large_refused():
+    sim = _box_sim()
+    assert 0 < sim.dt < sim.critical_dt
+    assert sim.dt == pytest.approx(0.2 * sim.critical_dt)
+    with pytest.raises(ScenarioError, match="critical time step"):
+        _box_sim(dt=2 * sim.critical_dt)
+    with pytest.raises(ScenarioError, match="integration.dt"):
+        scenario_from_dict({"kind": "dem", "integration": {"dt": -1.0}})
+
+
+def test_blow_up_names_step_particle_and_cause():
+    """Far too soft for an impact at 50 m/s: the overlap exceeds the limit and the run
+    stops with a message naming the step, the particles and the time step/stiffness."""
+    p = Particles.create([[0, 0, 0], [2.1e-3, 0, 0]], 1e-3, density=2650.0, velocity=[[25, 0, 0], [-25, 0, 0]])
+    sim = Simulation(p, [Material(kn=1e3)])
+    with pytest.raises(SimulationError, match=r"step \d+: particles 0 and 1 overlap by .*time step.*stiffness"):
+        sim.run(10000)
+
+
+def test_non_finite_position_is_reported():
+    p = Particles.create([[0, 0, 0], [0.01, 0, 0]], 1e-3, density=2650.0)
+    sim = Simulation(p, [Material(kn=1e3)])
+    sim.run(1)
+    p.velocity[1, 0] = np.nan
+    with pytest.raises(SimulationError, match="step 2: particle 1 has a non-finite position"):
+        sim.run(1)
