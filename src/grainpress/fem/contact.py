@@ -1,0 +1,488 @@
+"""Node-to-segment penalty contact with Coulomb friction, rigid walls, periodic images.
+
+Geometry.  Every particle's boundary is a counter-clockwise polygon of boundary nodes.
+A slave node s of particle p is tested against the boundary segments of every master
+particle q near p (and against its periodic images in a periodic cell) and against every
+rigid wall.  The closest segment [a, b] gives the projection parameter xi in [0, 1], the
+outward unit normal n = (t_y, -t_x) of the master (t = (b - a)/|b - a|) and the gap::
+
+    g = (x_s - x_a) . n              (g < 0: penetration)
+
+When the closest point is a master vertex v (a slave node inside the master near a
+reflex vertex), the averaged normal of the two segments decides inside/outside and the
+force acts along -(x_s - v)/|x_s - v| with g = -|x_s - v|: the gradient of the distance,
+so that the penalty law stays conservative.
+
+Both bodies of a pair are slave in turn (two-pass), so neither can sink into the other.
+A wall is a line (point x_w, unit normal n_w into the domain): g = (x_s - x_w) . n_w.
+
+Normal law (penalty, no tension)::
+
+    f_n = eps_n l_s max(-g, 0),      energy 1/2 eps_n l_s g^2
+
+with l_s the reference tributary length of the slave node (half its two boundary
+segments), so that eps_n is a pressure per unit penetration [Pa/m] and the law is
+conservative.  Tangential law (Coulomb with an elastic stick spring, the tangential
+history kept per (slave node, master) pair)::
+
+    f_t_trial = f_t(old) - eps_t l_s  ds,   ds = (du_s - du_m) . t
+    f_t = f_t_trial                 if |f_t_trial| <= mu f_n   (stick)
+    f_t = mu f_n sign(f_t_trial)    otherwise, dissipating mu f_n (|f_t_trial| - mu f_n)/(eps_t l_s)
+
+du are the displacements since the last step (the master point interpolated with
+1 - xi, xi, plus the change of its image shift when the periodic cell deforms; for a
+wall its prescribed displacement).  The force F = f_n n + f_t t acts on
+the slave node and -F on the master (shared (1 - xi), xi between a and b) or on the wall;
+the wall's resultant is the sum of -F.  Contact energy (penalty + stick springs) is
+reported so that the energy balance closes.
+
+Broad phase: particle bounding boxes in a uniform cell grid (cell side = largest box),
+candidate pairs from the 3 x 3 neighbouring cells; a periodic cell (a few particles) tests
+every pair and every image shift.  The narrow phase is parallel over slave nodes, each
+writing only its own contact slots (at most ``MAX_SLOTS``), and the forces are scattered
+in a fixed serial order: bitwise identical for any thread count.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+MAX_SLOTS = 4
+#: slot record columns (float array (NB, MAX_SLOTS, NCOL))
+C_XI, C_GAP, C_FN, C_FT, C_NX, C_NY, C_TX, C_TY, C_DFRIC, C_STICK = range(10)
+NCOL = 10
+
+
+@njit(cache=True, parallel=True)
+def bounding_boxes(x, boundary_nodes, boundary_ptr, out):
+    """out[p] = (xmin, ymin, xmax, ymax, cx, cy, r): bounding box and bounding circle
+    (centre = mean boundary node, radius = farthest boundary node) of every particle."""
+    n = boundary_ptr.size - 1
+    for p in prange(n):
+        xmin = 1e300
+        ymin = 1e300
+        xmax = -1e300
+        ymax = -1e300
+        cx = 0.0
+        cy = 0.0
+        for i in range(boundary_ptr[p], boundary_ptr[p + 1]):
+            v = boundary_nodes[i]
+            xmin = min(xmin, x[v, 0])
+            xmax = max(xmax, x[v, 0])
+            ymin = min(ymin, x[v, 1])
+            ymax = max(ymax, x[v, 1])
+            cx += x[v, 0]
+            cy += x[v, 1]
+        m = boundary_ptr[p + 1] - boundary_ptr[p]
+        cx /= m
+        cy /= m
+        r2 = 0.0
+        for i in range(boundary_ptr[p], boundary_ptr[p + 1]):
+            v = boundary_nodes[i]
+            r2 = max(r2, (x[v, 0] - cx) ** 2 + (x[v, 1] - cy) ** 2)
+        out[p, 0] = xmin
+        out[p, 1] = ymin
+        out[p, 2] = xmax
+        out[p, 3] = ymax
+        out[p, 4] = cx
+        out[p, 5] = cy
+        out[p, 6] = np.sqrt(r2)
+
+
+@njit(cache=True)
+def _overlap(b, c, sx, sy, margin):
+    return not (b[2] + margin < c[0] + sx or c[2] + sx + margin < b[0]
+                or b[3] + margin < c[1] + sy or c[3] + sy + margin < b[1])
+
+
+@njit(cache=True)
+def broad_phase(bbox, margin, periodic, cell_x, cell_y):
+    """Candidate (slave particle, master particle, image shift) triples as a CSR list per
+    slave particle: returns (ptr (Np+1,), master (M,), shift (M,) in 0..8).
+
+    Shift s means the master is displaced by ((s % 3) - 1) cell_x, ((s // 3) - 1) cell_y."""
+    n = bbox.shape[0]
+    cnt = np.zeros(n, dtype=np.int64)
+    cap = 16 * n + 16
+    pi = np.empty(cap, dtype=np.int64)
+    pj = np.empty(cap, dtype=np.int64)
+    ps = np.empty(cap, dtype=np.int64)
+    m = 0
+    if periodic:
+        for i in range(n):
+            for j in range(n):
+                for s in range(9):
+                    if i == j and s == 4:
+                        continue
+                    sx = ((s % 3) - 1) * cell_x
+                    sy = ((s // 3) - 1) * cell_y
+                    if _overlap(bbox[i], bbox[j], sx, sy, margin):
+                        if m == cap:
+                            cap *= 2
+                            pi = np.concatenate((pi, np.empty(cap - m, dtype=np.int64)))
+                            pj = np.concatenate((pj, np.empty(cap - m, dtype=np.int64)))
+                            ps = np.concatenate((ps, np.empty(cap - m, dtype=np.int64)))
+                        pi[m] = i
+                        pj[m] = j
+                        ps[m] = s
+                        m += 1
+                        cnt[i] += 1
+    else:
+        side = 0.0
+        x0 = 1e300
+        y0 = 1e300
+        x1 = -1e300
+        y1 = -1e300
+        for i in range(n):
+            side = max(side, bbox[i, 2] - bbox[i, 0], bbox[i, 3] - bbox[i, 1])
+            x0 = min(x0, bbox[i, 0])
+            y0 = min(y0, bbox[i, 1])
+            x1 = max(x1, bbox[i, 2])
+            y1 = max(y1, bbox[i, 3])
+        side += 2.0 * margin
+        nx = int((x1 - x0) / side) + 1
+        ny = int((y1 - y0) / side) + 1
+        head = -np.ones(nx * ny, dtype=np.int64)
+        nxt = -np.ones(n, dtype=np.int64)
+        cx = np.empty(n, dtype=np.int64)
+        cy = np.empty(n, dtype=np.int64)
+        for i in range(n - 1, -1, -1):
+            cx[i] = min(nx - 1, int((0.5 * (bbox[i, 0] + bbox[i, 2]) - x0) / side))
+            cy[i] = min(ny - 1, int((0.5 * (bbox[i, 1] + bbox[i, 3]) - y0) / side))
+            c = cx[i] + nx * cy[i]
+            nxt[i] = head[c]
+            head[c] = i
+        for i in range(n):
+            for dy in range(-1, 2):
+                for dx in range(-1, 2):
+                    gx = cx[i] + dx
+                    gy = cy[i] + dy
+                    if gx < 0 or gy < 0 or gx >= nx or gy >= ny:
+                        continue
+                    j = head[gx + nx * gy]
+                    while j >= 0:
+                        if j != i and _overlap(bbox[i], bbox[j], 0.0, 0.0, margin):
+                            if m == cap:
+                                cap *= 2
+                                pi = np.concatenate((pi, np.empty(cap - m, dtype=np.int64)))
+                                pj = np.concatenate((pj, np.empty(cap - m, dtype=np.int64)))
+                                ps = np.concatenate((ps, np.empty(cap - m, dtype=np.int64)))
+                            pi[m] = i
+                            pj[m] = j
+                            ps[m] = 4
+                            m += 1
+                            cnt[i] += 1
+                        j = nxt[j]
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        ptr[i + 1] = ptr[i] + cnt[i]
+    fill = ptr[:-1].copy()
+    master = np.empty(m, dtype=np.int64)
+    shift = np.empty(m, dtype=np.int64)
+    # stable ordering: by slave particle, then by order found (deterministic)
+    for q in range(m):
+        i = pi[q]
+        master[fill[i]] = pj[q]
+        shift[fill[i]] = ps[q]
+        fill[i] += 1
+    # sort each slave's list by (master, shift) so the order does not depend on the grid
+    for i in range(n):
+        a = ptr[i]
+        b = ptr[i + 1]
+        for u in range(a + 1, b):
+            km = master[u]
+            ks = shift[u]
+            v = u - 1
+            while v >= a and (master[v] > km or (master[v] == km and shift[v] > ks)):
+                master[v + 1] = master[v]
+                shift[v + 1] = shift[v]
+                v -= 1
+            master[v + 1] = km
+            shift[v + 1] = ks
+    return ptr, master, shift
+
+
+@njit(cache=True, parallel=True)
+def narrow_phase(x, x_prev, boundary_nodes, boundary_ptr, bnd_particle, l0, bbox,
+                 ptr, master, shift, cell_x, cell_y, dcell_x, dcell_y,
+                 wall_point, wall_normal, wall_disp, eps_n, eps_t, mu_pp, mu_wall,
+                 margin, max_depth, old_code, old_ft, code, node_a, node_b, rec):
+    """Contact slots of every slave boundary node (see the module docstring).
+
+    old_code/old_ft: previous slots (tangential history); code (NB,S) int64 master code
+    (particle q and image shift s: q*9 + s; wall w: -(w+1); empty slot: -2**62),
+    node_a/node_b (NB,S) master segment nodes, rec (NB,S,NCOL).
+    Returns the number of slave nodes whose slots overflowed."""
+    NB = boundary_nodes.size
+    nw = wall_point.shape[0]
+    overflow = np.zeros(NB, dtype=np.int64)
+    for s_ in prange(NB):
+        for k in range(code.shape[1]):
+            code[s_, k] = -(2 ** 62)
+        node = boundary_nodes[s_]
+        p = bnd_particle[s_]
+        px = x[node, 0]
+        py = x[node, 1]
+        dux = x[node, 0] - x_prev[node, 0]
+        duy = x[node, 1] - x_prev[node, 1]
+        nslot = 0
+        ncand = ptr[p + 1] - ptr[p] + nw
+        for c in range(ncand):
+            if c < ptr[p + 1] - ptr[p]:
+                q = master[ptr[p] + c]
+                sh = shift[ptr[p] + c]
+                sx = ((sh % 3) - 1) * cell_x
+                sy = ((sh // 3) - 1) * cell_y
+                # slave node inside the master's (shifted) box?
+                if (px < bbox[q, 0] + sx - margin or px > bbox[q, 2] + sx + margin
+                        or py < bbox[q, 1] + sy - margin or py > bbox[q, 3] + sy + margin):
+                    continue
+                rc = bbox[q, 6] + margin  # ... and inside its bounding circle?
+                if (px - bbox[q, 4] - sx) ** 2 + (py - bbox[q, 5] - sy) ** 2 > rc * rc:
+                    continue
+                b0 = boundary_ptr[q]
+                m = boundary_ptr[q + 1] - b0
+                best = 1e300
+                bj = -1
+                bxi = 0.0
+                for j in range(m):
+                    ia = boundary_nodes[b0 + j]
+                    ib = boundary_nodes[b0 + (j + 1) % m]
+                    ax = x[ia, 0] + sx
+                    ay = x[ia, 1] + sy
+                    tx = x[ib, 0] - x[ia, 0]
+                    ty = x[ib, 1] - x[ia, 1]
+                    ll = tx * tx + ty * ty
+                    xi = ((px - ax) * tx + (py - ay) * ty) / ll
+                    xi = min(1.0, max(0.0, xi))
+                    dx = px - ax - xi * tx
+                    dy = py - ay - xi * ty
+                    d2 = dx * dx + dy * dy
+                    if d2 < best:
+                        best = d2
+                        bj = j
+                        bxi = xi
+                ia = boundary_nodes[b0 + bj]
+                ib = boundary_nodes[b0 + (bj + 1) % m]
+                tx = x[ib, 0] - x[ia, 0]
+                ty = x[ib, 1] - x[ia, 1]
+                ll = np.sqrt(tx * tx + ty * ty)
+                tx /= ll
+                ty /= ll
+                nx = ty
+                ny = -tx
+                if bxi <= 0.0 or bxi >= 1.0:
+                    # vertex: averaged normal with the adjacent segment
+                    if bxi <= 0.0:
+                        ic = boundary_nodes[b0 + (bj - 1 + m) % m]
+                        ux = x[ia, 0] - x[ic, 0]
+                        uy = x[ia, 1] - x[ic, 1]
+                    else:
+                        ic = boundary_nodes[b0 + (bj + 2) % m]
+                        ux = x[ic, 0] - x[ib, 0]
+                        uy = x[ic, 1] - x[ib, 1]
+                    lu = np.sqrt(ux * ux + uy * uy)
+                    nx = nx + uy / lu
+                    ny = ny - ux / lu
+                    ln = np.sqrt(nx * nx + ny * ny)
+                    nx /= ln
+                    ny /= ln
+                    vx = x[ia, 0] + sx + bxi * (x[ib, 0] - x[ia, 0])
+                    vy = x[ia, 1] + sy + bxi * (x[ib, 1] - x[ia, 1])
+                    gap = (px - vx) * nx + (py - vy) * ny
+                    d = np.sqrt(best)
+                    if gap >= 0.0 or d == 0.0:
+                        continue
+                    # inside, closest to the vertex: the force acts along the distance
+                    # gradient (x_s - v)/|x_s - v|, which keeps the law conservative
+                    nx = -(px - vx) / d
+                    ny = -(py - vy) / d
+                    tx = -ny
+                    ty = nx
+                    gap = -d
+                else:
+                    gap = (px - x[ia, 0] - sx) * nx + (py - x[ia, 1] - sy) * ny
+                if gap >= 0.0 or gap < -max_depth[q]:
+                    continue
+                cd = q * 9 + sh
+                # master point displacement, the image shift's change with the cell included
+                dmx = (1.0 - bxi) * (x[ia, 0] - x_prev[ia, 0]) + bxi * (x[ib, 0] - x_prev[ib, 0]) \
+                    + ((sh % 3) - 1) * dcell_x
+                dmy = (1.0 - bxi) * (x[ia, 1] - x_prev[ia, 1]) + bxi * (x[ib, 1] - x_prev[ib, 1]) \
+                    + ((sh // 3) - 1) * dcell_y
+                mu = mu_pp
+            else:
+                w = c - (ptr[p + 1] - ptr[p])
+                nx = wall_normal[w, 0]
+                ny = wall_normal[w, 1]
+                gap = (px - wall_point[w, 0]) * nx + (py - wall_point[w, 1]) * ny
+                if gap >= 0.0:
+                    continue
+                tx = -ny
+                ty = nx
+                cd = -(w + 1)
+                ia = -1
+                ib = -1
+                bxi = 0.0
+                dmx = wall_disp[w, 0]
+                dmy = wall_disp[w, 1]
+                mu = mu_wall
+            if nslot == code.shape[1]:
+                overflow[s_] = 1
+                continue
+            fn = eps_n * l0[s_] * (-gap)
+            kt = eps_t * l0[s_]
+            ft_old = 0.0
+            for k in range(old_code.shape[1]):
+                if old_code[s_, k] == cd:
+                    ft_old = old_ft[s_, k]
+            ds = (dux - dmx) * tx + (duy - dmy) * ty
+            ft = ft_old - kt * ds
+            dfric = 0.0
+            stick = 1.0
+            lim = mu * fn
+            if abs(ft) > lim:
+                if kt > 0.0:
+                    dfric = lim * (abs(ft) - lim) / kt
+                ft = lim if ft > 0.0 else -lim
+                stick = 0.0
+            code[s_, nslot] = cd
+            node_a[s_, nslot] = ia
+            node_b[s_, nslot] = ib
+            r = rec[s_, nslot]
+            r[C_XI] = bxi
+            r[C_GAP] = gap
+            r[C_FN] = fn
+            r[C_FT] = ft
+            r[C_NX] = nx
+            r[C_NY] = ny
+            r[C_TX] = tx
+            r[C_TY] = ty
+            r[C_DFRIC] = dfric
+            r[C_STICK] = stick
+            nslot += 1
+    return overflow.sum()
+
+
+@njit(cache=True)
+def scatter_contact_forces(boundary_nodes, code, node_a, node_b, rec, l0, eps_n, eps_t, f, wall_force):
+    """Add the contact forces to f (P,2) and the walls' resultants (W,2), in a fixed order.
+
+    Returns (contact energy: penalty + stick springs, frictional dissipation of the step,
+    number of active slots)."""
+    f[:] = 0.0
+    wall_force[:] = 0.0
+    energy = 0.0
+    dfric = 0.0
+    nact = 0
+    NB = boundary_nodes.size
+    for s_ in range(NB):
+        node = boundary_nodes[s_]
+        for k in range(code.shape[1]):
+            cd = code[s_, k]
+            if cd == -(2 ** 62):
+                break
+            r = rec[s_, k]
+            fx = r[C_FN] * r[C_NX] + r[C_FT] * r[C_TX]
+            fy = r[C_FN] * r[C_NY] + r[C_FT] * r[C_TY]
+            f[node, 0] += fx
+            f[node, 1] += fy
+            if cd < 0:
+                w = -cd - 1
+                wall_force[w, 0] -= fx
+                wall_force[w, 1] -= fy
+            else:
+                xi = r[C_XI]
+                f[node_a[s_, k], 0] -= (1.0 - xi) * fx
+                f[node_a[s_, k], 1] -= (1.0 - xi) * fy
+                f[node_b[s_, k], 0] -= xi * fx
+                f[node_b[s_, k], 1] -= xi * fy
+            energy += 0.5 * eps_n * l0[s_] * r[C_GAP] ** 2
+            if eps_t > 0.0:
+                energy += 0.5 * r[C_FT] ** 2 / (eps_t * l0[s_])
+            dfric += r[C_DFRIC]
+            nact += 1
+    return energy, dfric, nact
+
+
+@njit(cache=True)
+def contact_tangent_coo(boundary_nodes, code, node_a, node_b, rec, l0, eps_n, eps_t, mu_pp, mu_wall):
+    """Tangent of minus the contact forces (COO), geometric terms of the normal rotation
+    neglected: eps_n l w w^T n n^T, plus eps_t l w w^T t t^T (stick) or
+    mu eps_n l sign(f_t) w w^T t n^T (slip), w = (1, -(1 - xi), -xi) on (s, a, b)."""
+    NB = boundary_nodes.size
+    cnt = 0
+    for s_ in range(NB):
+        for k in range(code.shape[1]):
+            if code[s_, k] == -(2 ** 62):
+                break
+            cnt += 1
+    rows = np.empty(cnt * 36, dtype=np.int64)
+    cols = np.empty(cnt * 36, dtype=np.int64)
+    vals = np.zeros(cnt * 36)
+    q = 0
+    nodes = np.empty(3, dtype=np.int64)
+    wgt = np.empty(3)
+    blk = np.empty((2, 2))
+    for s_ in range(NB):
+        for k in range(code.shape[1]):
+            cd = code[s_, k]
+            if cd == -(2 ** 62):
+                break
+            r = rec[s_, k]
+            nx, ny, tx, ty = r[C_NX], r[C_NY], r[C_TX], r[C_TY]
+            kn = eps_n * l0[s_]
+            blk[0, 0] = kn * nx * nx
+            blk[0, 1] = kn * nx * ny
+            blk[1, 0] = kn * ny * nx
+            blk[1, 1] = kn * ny * ny
+            if r[C_STICK] > 0.5:
+                kt = eps_t * l0[s_]
+                blk[0, 0] += kt * tx * tx
+                blk[0, 1] += kt * tx * ty
+                blk[1, 0] += kt * ty * tx
+                blk[1, 1] += kt * ty * ty
+            else:
+                mu = mu_wall if cd < 0 else mu_pp
+                sg = 1.0 if r[C_FT] > 0.0 else -1.0
+                blk[0, 0] += sg * mu * kn * tx * nx
+                blk[0, 1] += sg * mu * kn * tx * ny
+                blk[1, 0] += sg * mu * kn * ty * nx
+                blk[1, 1] += sg * mu * kn * ty * ny
+            nodes[0] = boundary_nodes[s_]
+            wgt[0] = 1.0
+            nn = 1
+            if cd >= 0:
+                nodes[1] = node_a[s_, k]
+                nodes[2] = node_b[s_, k]
+                wgt[1] = -(1.0 - r[C_XI])
+                wgt[2] = -r[C_XI]
+                nn = 3
+            for i in range(3):
+                for j in range(3):
+                    for a in range(2):
+                        for b in range(2):
+                            if i < nn and j < nn:
+                                rows[q] = 2 * nodes[i] + a
+                                cols[q] = 2 * nodes[j] + b
+                                vals[q] = wgt[i] * wgt[j] * blk[a, b]
+                            else:
+                                rows[q] = 0
+                                cols[q] = 0
+                                vals[q] = 0.0
+                            q += 1
+    return rows, cols, vals
+
+
+def boundary_tables(points: np.ndarray, boundary_nodes: np.ndarray, boundary_ptr: np.ndarray):
+    """Particle of every boundary slot and its reference tributary length l_s."""
+    n = boundary_ptr.size - 1
+    counts = np.diff(boundary_ptr)
+    bnd_particle = np.repeat(np.arange(n, dtype=np.int64), counts)
+    local = np.arange(boundary_nodes.size) - np.repeat(boundary_ptr[:-1], counts)
+    nxt = boundary_nodes[np.repeat(boundary_ptr[:-1], counts) + (local + 1) % np.repeat(counts, counts)]
+    seg = np.linalg.norm(points[nxt] - points[boundary_nodes], axis=1)
+    prv = np.repeat(boundary_ptr[:-1], counts) + (local - 1) % np.repeat(counts, counts)
+    l0 = 0.5 * (seg + seg[prv])
+    return bnd_particle, l0, seg

@@ -1,0 +1,321 @@
+"""Disk meshes and particle assemblies for the 2D deformable-particle FEM engine.
+
+Every particle is a disk meshed with linear (3-node) triangles by Shewchuk's Triangle
+(the ``triangle`` package): the boundary circle is split into ``n_boundary`` equal
+segments, Steiner points on the boundary are forbidden (switch ``Y``) so that the first
+``n_boundary`` mesh nodes are the ordered, counter-clockwise boundary nodes, and a
+minimum-angle constraint (switch ``q``) lets the triangles grow from the fine boundary
+towards a coarser interior -- the mesh is denser at the periphery than in the centre, as
+the meshes of the neo-Hookean compaction study (Vu, Nezamabadi & Mora 2020, Fig. 1, "about
+400 3-node triangular elements" per particle).  ``n_boundary`` is chosen so that the
+number of triangles is close to the requested one.
+
+An assembly (:class:`FemMesh`) is the union of the particle meshes: structure of arrays,
+reference coordinates, element and node particle indices and the ordered boundary of each
+particle (CSR: ``boundary_nodes[boundary_ptr[p]:boundary_ptr[p+1]]``).
+
+Assemblies provided:
+
+* :func:`random_box_packing` -- polydisperse disks at random, non-overlapping positions in
+  a rectangular box at a prescribed packing fraction; sizes uniform by number or uniform
+  by volume (area) fraction (every size class holds the same particle area, the
+  distribution of the neo-Hookean study, number density n(D) ~ 1/D^2).
+* :func:`square_lattice_cell` (one disk, porosity 1 - pi/4 = 0.2146) and
+  :func:`hexagonal_lattice_cell` (two disks in a rectangular d x sqrt(3) d cell, porosity
+  1 - pi/(2 sqrt 3) = 0.0931), the periodic unit cells of the viscoelastic-lattice study
+  (Shireen & Karanjgaokar, Fig. 2).
+* :func:`random_periodic_packing` -- a few polydisperse disks in a periodic cell.
+
+Random non-overlapping positions at packing fractions above random sequential addition
+(about 0.55 in 2D) are obtained by growth and overlap removal: disks start at random
+positions at half the target packing fraction and grow in 60 increments to full size;
+after each increment they are pushed apart by gradient descent on the harmonic overlap
+energy (pairs and walls) until no overlap is left, a standard soft-disk generator.  It is a set-up step,
+O(N^2) per iteration in a numba kernel, fine for the few hundred disks of the studies.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import triangle
+from numba import njit
+
+from ..errors import ScenarioError
+
+
+@dataclass
+class FemMesh:
+    """A 2D assembly of meshed particles (reference configuration), SI units.
+
+    points: (P,2) reference coordinates; triangles: (E,3) int64, counter-clockwise;
+    element_particle: (E,) int64; node_particle: (P,) int64; boundary_nodes/boundary_ptr:
+    the ordered counter-clockwise boundary of every particle (CSR); radius: (Np,) the
+    disk radii; center: (Np,2) the disk centres; cell: (2,) periodic cell size or None.
+    """
+
+    points: np.ndarray
+    triangles: np.ndarray
+    element_particle: np.ndarray
+    node_particle: np.ndarray
+    boundary_nodes: np.ndarray
+    boundary_ptr: np.ndarray
+    radius: np.ndarray
+    center: np.ndarray
+    cell: np.ndarray | None = None
+    box: np.ndarray | None = field(default=None)  # (xmin, ymin, xmax, ymax) for a box
+
+    @property
+    def n_particles(self) -> int:
+        return int(self.radius.size)
+
+    @property
+    def n_elements(self) -> int:
+        return int(self.triangles.shape[0])
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.points.shape[0])
+
+
+def _triangulate_unit_disk(n_boundary: int, min_angle: float) -> tuple[np.ndarray, np.ndarray]:
+    t = 2.0 * np.pi * np.arange(n_boundary) / n_boundary
+    v = np.column_stack([np.cos(t), np.sin(t)])
+    seg = np.column_stack([np.arange(n_boundary), (np.arange(n_boundary) + 1) % n_boundary])
+    out = triangle.triangulate({"vertices": v, "segments": seg}, f"pq{min_angle:g}Y")
+    pts = np.asarray(out["vertices"], dtype=np.float64)
+    tri = np.asarray(out["triangles"], dtype=np.int64)
+    if not np.allclose(pts[:n_boundary], v):
+        raise ScenarioError("mesh: Triangle reordered the boundary nodes; try another n_triangles")
+    # counter-clockwise orientation of every triangle
+    a = _signed_areas(pts, tri)
+    flip = a < 0
+    tri[flip] = tri[flip][:, [0, 2, 1]]
+    return pts, tri
+
+
+_UNIT_CACHE: dict[tuple[int, float], tuple[int, np.ndarray, np.ndarray]] = {}
+
+
+def unit_disk_mesh(n_triangles: int = 400, min_angle: float = 30.0) -> tuple[np.ndarray, np.ndarray]:
+    """Mesh of the unit disk with about ``n_triangles`` triangles, graded from the boundary.
+
+    Returns (points (P,2), triangles (E,3)); the first ``n_boundary`` points are the
+    ordered boundary nodes (counter-clockwise, starting at angle 0).
+    """
+    if n_triangles < 12:
+        raise ScenarioError(f"mesh.n_triangles: at least 12 triangles per particle (got {n_triangles})")
+    key = (int(n_triangles), float(min_angle))
+    if key in _UNIT_CACHE:
+        _, p, t = _UNIT_CACHE[key]
+        return p.copy(), t.copy()
+    # Triangle with only a minimum-angle constraint gives about 3.7 n_b triangles for n_b
+    # boundary segments; refine the guess on the actual counts.
+    nb = max(8, int(round(n_triangles / 3.7)))
+    best = None
+    for _ in range(8):
+        p, t = _triangulate_unit_disk(nb, min_angle)
+        err = abs(t.shape[0] - n_triangles)
+        if best is None or err < best[0]:
+            best = (err, nb, p, t)
+        if err <= 0.05 * n_triangles:
+            break
+        nb = max(8, int(round(nb * np.sqrt(n_triangles / t.shape[0]))))
+    _, nb, p, t = best
+    _UNIT_CACHE[key] = (nb, p, t)
+    return p.copy(), t.copy()
+
+
+def _signed_areas(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    p0, p1, p2 = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
+    return 0.5 * ((p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1]))
+
+
+def n_boundary_of_unit_mesh(points: np.ndarray) -> int:
+    r = np.hypot(points[:, 0], points[:, 1])
+    return int(np.argmax(np.abs(r - 1.0) > 1e-9)) if np.any(np.abs(r - 1.0) > 1e-9) else points.shape[0]
+
+
+def assemble_disks(centers: np.ndarray, radii: np.ndarray, n_triangles: int = 400,
+                   min_angle: float = 30.0, cell: np.ndarray | None = None,
+                   box: np.ndarray | None = None) -> FemMesh:
+    """Mesh every disk (same unit mesh scaled by its radius) and join them into a FemMesh."""
+    centers = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
+    radii = np.asarray(radii, dtype=np.float64).ravel()
+    if centers.shape[0] != radii.size or radii.size == 0:
+        raise ScenarioError("geometry: need one radius per disk centre and at least one disk")
+    if np.any(radii <= 0):
+        raise ScenarioError("geometry: disk radii must be > 0 m")
+    up, ut = unit_disk_mesh(n_triangles, min_angle)
+    nb = n_boundary_of_unit_mesh(up)
+    n = radii.size
+    npn, nel = up.shape[0], ut.shape[0]
+    points = (up[None, :, :] * radii[:, None, None] + centers[:, None, :]).reshape(-1, 2)
+    tris = (ut[None, :, :] + (np.arange(n) * npn)[:, None, None]).reshape(-1, 3).astype(np.int64)
+    element_particle = np.repeat(np.arange(n, dtype=np.int64), nel)
+    node_particle = np.repeat(np.arange(n, dtype=np.int64), npn)
+    boundary_nodes = (np.arange(nb)[None, :] + (np.arange(n) * npn)[:, None]).ravel().astype(np.int64)
+    boundary_ptr = (np.arange(n + 1) * nb).astype(np.int64)
+    return FemMesh(points, tris, element_particle, node_particle, boundary_nodes, boundary_ptr,
+                   radii.copy(), centers.copy(),
+                   None if cell is None else np.asarray(cell, dtype=np.float64),
+                   None if box is None else np.asarray(box, dtype=np.float64))
+
+
+def mesh_quality(points: np.ndarray, triangles: np.ndarray) -> dict[str, float]:
+    """Quality report: element count, angles [deg], aspect ratio (longest edge over the
+    altitude on it, 2/sqrt(3) = 1.155 for an equilateral triangle), area range [m^2]."""
+    p = points[triangles]
+    e = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]], axis=1)
+    le = np.linalg.norm(e, axis=2)
+    area = np.abs(_signed_areas(points, triangles))
+    ang = []
+    for i in range(3):
+        a, b = -e[:, (i + 2) % 3], e[:, i]
+        c = np.sum(a * b, axis=1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+        ang.append(np.degrees(np.arccos(np.clip(c, -1, 1))))
+    ang = np.stack(ang, axis=1)
+    lmax = le.max(axis=1)
+    aspect = lmax / (2.0 * area / lmax)
+    return {"n_elements": float(triangles.shape[0]), "n_nodes": float(points.shape[0]),
+            "min_angle_deg": float(ang.min()), "max_angle_deg": float(ang.max()),
+            "mean_aspect_ratio": float(aspect.mean()), "max_aspect_ratio": float(aspect.max()),
+            "min_area": float(area.min()), "max_area": float(area.max())}
+
+
+# ---------------------------------------------------------------- random packings
+
+
+@njit(cache=True)
+def _relax_overlaps(pos, rad, width, height, periodic, n_iter, tol):
+    """Gradient descent on E = 1/2 sum (overlap)^2 over pairs (and walls for a box).
+
+    Returns the largest overlap left, relative to the smallest radius."""
+    n = pos.shape[0]
+    disp = np.zeros_like(pos)
+    rmin = rad.min()
+    worst = 0.0
+    for it in range(n_iter):
+        disp[:] = 0.0
+        worst = 0.0
+        for i in range(n):
+            for j in range(i + 1, n):
+                dx = pos[j, 0] - pos[i, 0]
+                dy = pos[j, 1] - pos[i, 1]
+                if periodic:
+                    dx -= width * np.round(dx / width)
+                    dy -= height * np.round(dy / height)
+                d = np.sqrt(dx * dx + dy * dy)
+                ov = rad[i] + rad[j] - d
+                if ov > 0.0:
+                    if ov > worst:
+                        worst = ov
+                    if d < 1e-12 * rmin:
+                        dx, dy, d = 1.0, 0.0, 1.0
+                    ux, uy = dx / d, dy / d
+                    disp[i, 0] -= 0.5 * ov * ux
+                    disp[i, 1] -= 0.5 * ov * uy
+                    disp[j, 0] += 0.5 * ov * ux
+                    disp[j, 1] += 0.5 * ov * uy
+            if not periodic:
+                for k in range(2):
+                    lim = width if k == 0 else height
+                    lo = rad[i] - pos[i, k]
+                    hi = pos[i, k] + rad[i] - lim
+                    if lo > 0.0:
+                        disp[i, k] += lo
+                        worst = max(worst, lo)
+                    if hi > 0.0:
+                        disp[i, k] -= hi
+                        worst = max(worst, hi)
+        if worst < tol * rmin:
+            return worst / rmin
+        for i in range(n):
+            pos[i, 0] += 0.9 * disp[i, 0]
+            pos[i, 1] += 0.9 * disp[i, 1]
+            if periodic:
+                pos[i, 0] %= width
+                pos[i, 1] %= height
+    return worst / rmin
+
+
+def sample_diameters(n: int, d_min: float, d_max: float, distribution: str,
+                     rng: np.random.Generator) -> np.ndarray:
+    """Diameters uniform by number (pdf const) or by volume fraction (pdf ~ 1/D^2)."""
+    if not (0 < d_min <= d_max):
+        raise ScenarioError(f"geometry: need 0 < d_min <= d_max (got {d_min}, {d_max})")
+    u = rng.random(n)
+    if distribution == "number":
+        return d_min + u * (d_max - d_min)
+    if distribution == "volume":
+        return 1.0 / (1.0 / d_min - u * (1.0 / d_min - 1.0 / d_max))
+    raise ScenarioError(f"geometry.distribution: 'number' or 'volume' (got {distribution!r})")
+
+
+def _random_positions(diam, width, height, periodic, rng, gap):
+    rad = 0.5 * diam * (1.0 + gap)
+    pos = np.column_stack([rng.random(diam.size) * width, rng.random(diam.size) * height])
+    if not periodic:
+        pos[:, 0] = np.clip(pos[:, 0], rad, width - rad)
+        pos[:, 1] = np.clip(pos[:, 1], rad, height - rad)
+    # grow the disks from half the target packing fraction to full size, removing the
+    # overlaps after every growth increment (Lubachevsky-Stillinger-like compression)
+    phi = np.sum(np.pi * rad ** 2) / (width * height)
+    s0 = min(1.0, np.sqrt(0.5 / phi))
+    left = 0.0
+    for s in np.linspace(s0, 1.0, 60):
+        left = _relax_overlaps(pos, rad * s, width, height, periodic, 2000, 1e-9)
+    left = _relax_overlaps(pos, rad, width, height, periodic, 200000, 1e-9)
+    if left > 1e-6:
+        raise ScenarioError(
+            f"geometry.packing_fraction: could not place the disks without overlap (largest overlap "
+            f"left {left:.2e} of the smallest radius); use a lower packing fraction (a few hundred disks reach 0.80, a few tens about 0.75)")
+    return pos
+
+
+def random_box_packing(n_particles: int, d_min: float, d_max: float, packing_fraction: float,
+                       width: float, distribution: str = "volume", seed: int = 0,
+                       n_triangles: int = 400, gap: float = 1e-3) -> FemMesh:
+    """Polydisperse disks at random non-overlapping positions in a box [0,W] x [0,H].
+
+    The box height H follows from the packing fraction: H = sum(pi D^2/4) / (phi W)
+    (area of the polygonal meshes, slightly below the disk area, is what the engine
+    reports as packing fraction).  ``gap`` is a relative clearance kept between disks.
+    """
+    if not (0.0 < packing_fraction < 0.85):
+        raise ScenarioError(f"geometry.packing_fraction: 0 < phi < 0.85 (got {packing_fraction})")
+    rng = np.random.default_rng(seed)
+    diam = sample_diameters(n_particles, d_min, d_max, distribution, rng)
+    height = float(np.sum(np.pi * diam ** 2 / 4) / (packing_fraction * width))
+    if d_max > min(width, height):
+        raise ScenarioError(f"geometry: the box ({width} x {height:.4g} m) is smaller than d_max={d_max} m")
+    pos = _random_positions(diam, width, height, False, rng, gap)
+    return assemble_disks(pos, 0.5 * diam, n_triangles, box=np.array([0.0, 0.0, width, height]))
+
+
+def random_periodic_packing(n_particles: int, d_min: float, d_max: float, packing_fraction: float,
+                            distribution: str = "number", seed: int = 0, n_triangles: int = 400,
+                            gap: float = 1e-3) -> FemMesh:
+    """A few polydisperse disks at random positions in a square periodic cell."""
+    if not (0.0 < packing_fraction < 0.85):
+        raise ScenarioError(f"geometry.packing_fraction: 0 < phi < 0.85 (got {packing_fraction})")
+    rng = np.random.default_rng(seed)
+    diam = sample_diameters(n_particles, d_min, d_max, distribution, rng)
+    side = float(np.sqrt(np.sum(np.pi * diam ** 2 / 4) / packing_fraction))
+    pos = _random_positions(diam, side, side, True, rng, gap)
+    return assemble_disks(pos, 0.5 * diam, n_triangles, cell=np.array([side, side]))
+
+
+def square_lattice_cell(diameter: float = 1e-3, n_triangles: int = 2000) -> FemMesh:
+    """One disk in a d x d periodic cell: the square lattice, porosity 1 - pi/4."""
+    return assemble_disks(np.array([[0.5 * diameter, 0.5 * diameter]]), np.array([0.5 * diameter]),
+                          n_triangles, cell=np.array([diameter, diameter]))
+
+
+def hexagonal_lattice_cell(diameter: float = 1e-3, n_triangles: int = 1000) -> FemMesh:
+    """Two disks in a d x sqrt(3) d periodic cell: the hexagonal lattice, porosity
+    1 - pi/(2 sqrt 3)."""
+    h = np.sqrt(3.0) * diameter
+    c = np.array([[0.25 * diameter, 0.25 * h], [0.75 * diameter, 0.75 * h]])
+    return assemble_disks(c, np.full(2, 0.5 * diameter), n_triangles, cell=np.array([diameter, h]))

@@ -1,0 +1,367 @@
+"""The ``fem`` scenario and :class:`FemEngine`, the Engine of the 2D deformable-particle FEM.
+
+A scenario file::
+
+    kind = "fem"
+    [run]
+    name = "compaction"
+    [geometry]
+    type = "box"                  # box | square_lattice | hexagonal_lattice | random_periodic | disk_between_plates
+    n_particles = 400
+    d_min = 0.01
+    d_max = 0.015
+    packing_fraction = 0.80
+    [material]                    # eq. (1) of the neo-Hookean study by default
+    model = "neohookean"
+    young = 4.485e5
+    poisson = 0.495
+    [contact]
+    friction = 0.2
+    [solver]
+    type = "explicit"
+    damping = 35.0
+    [loading]
+    wall_velocity = 0.035
+    target_packing_fraction = 0.95
+
+Protocol: a box (or two plates) is compressed by its top wall at ``wall_velocity`` until
+the packing fraction reaches ``target_packing_fraction`` (plates: until the nominal strain
+reaches ``target_strain``); a periodic cell is compressed along y at ``strain_rate`` with
+the lateral size fixed until ``target_strain`` or ``target_porosity``.  With
+``unload = true`` the motion is then reversed at the same speed until the top-wall force
+vanishes or the initial position is back (box) or the cell strain is back to zero.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import numba
+import numpy as np
+from pydantic import Field, model_validator
+
+from ..errors import ScenarioError
+from ..scenario import Model, RunSettings
+from .materials import Material
+from .mesh import (assemble_disks, hexagonal_lattice_cell, mesh_quality, random_box_packing,
+                   random_periodic_packing, square_lattice_cell)
+from .solvers import ENERGY_KEYS, ContactSettings, FemSystem, Walls
+
+
+class FemGeometry(Model):
+    type: Literal["box", "square_lattice", "hexagonal_lattice", "random_periodic", "disk_between_plates"] = Field(
+        "box", description="assembly: random disks in a box, periodic lattice cells, a random periodic cell, or one disk between plates")
+    n_particles: int = Field(400, ge=1, le=100000, description="number of disks (box, random_periodic) [-]")
+    d_min: float = Field(0.01, gt=0, description="smallest diameter (box, random_periodic) [m]")
+    d_max: float = Field(0.015, gt=0, description="largest diameter (box, random_periodic) [m]")
+    diameter: float = Field(1e-3, gt=0, description="disk diameter (lattices, disk_between_plates) [m]")
+    distribution: Literal["number", "volume"] = Field("volume", description="size distribution uniform by number or by volume fraction")
+    packing_fraction: float = Field(0.80, gt=0, lt=0.85, description="initial packing fraction (box, random_periodic) [-]")
+    width: float | None = Field(None, gt=0, description="box width [m]; default: the 0.42 x 0.51 aspect ratio of the neo-Hookean study")
+    n_triangles: int = Field(400, ge=12, le=100000, description="triangles per particle [-]")
+
+    @model_validator(mode="after")
+    def _sizes(self):
+        if self.d_min > self.d_max:
+            raise ValueError(f"d_min ({self.d_min} m) must not exceed d_max ({self.d_max} m)")
+        return self
+
+
+class FemMaterialTable(Model):
+    model: Literal["neohookean", "abaqus"] = Field("neohookean", description="eq. (1) of the neo-Hookean study or ABAQUS' form (needed for viscoelasticity)")
+    young: float = Field(4.485e5, gt=0, description="instantaneous Young's modulus [Pa] (default: mu = 0.15 MPa at nu = 0.495)")
+    poisson: float = Field(0.495, gt=-1, lt=0.5, description="instantaneous Poisson ratio [-]")
+    density: float = Field(1180.0, gt=0, description="mass density [kg/m^3]")
+    shear_prony: list[tuple[float, float]] = Field(default_factory=list, description="shear Prony terms [(g_i [-], tau_i [s]), ...]")
+    bulk_prony: list[tuple[float, float]] = Field(default_factory=list, description="bulk Prony terms [(k_i [-], tau_i [s]), ...]")
+
+
+class FemContactTable(Model):
+    penalty: float = Field(10.0, gt=0, description="normal penalty eps_n = penalty E* / h_boundary [-]")
+    tangential_ratio: float = Field(1.0, ge=0, description="tangential over normal penalty [-]")
+    friction: float = Field(0.2, ge=0, le=10, description="particle-particle Coulomb friction coefficient [-]")
+    wall_friction: float = Field(0.0, ge=0, le=10, description="particle-wall Coulomb friction coefficient [-]")
+    max_depth: float = Field(0.5, gt=0, le=1, description="deepest accepted penetration, fraction of the master radius [-]")
+
+
+class FemSolverTable(Model):
+    type: Literal["explicit", "implicit"] = Field("explicit", description="explicit dynamics or implicit quasi-static Newton-Raphson")
+    damping: float = Field(35.0, ge=0, description="mass-proportional damping alpha (explicit) [1/s]")
+    mass_scaling: float = Field(1.0, ge=1, description="factor on every density (explicit) [-]")
+    target_dt: float = Field(0.0, ge=0, description="raise element densities so that the stable step reaches this (explicit; 0 = off) [s]")
+    dt_safety: float = Field(0.8, gt=0, le=1, description="fraction of the critical step (explicit) [-]")
+    load_step: float = Field(0.1, gt=0, description="duration of one implicit load step [s]")
+    regularization: float = Field(1e-4, ge=0, description="implicit numerical viscosity over mu0 [-]")
+
+
+class FemLoadingTable(Model):
+    wall_velocity: float = Field(0.035, gt=0, description="speed of the top wall (box, plates) [m/s]")
+    strain_rate: float = Field(0.03, gt=0, description="nominal strain rate of a periodic cell [1/s]")
+    target_packing_fraction: float = Field(0.95, gt=0, lt=1, description="end of loading (box) [-]")
+    target_strain: float = Field(0.4, gt=0, lt=0.9, description="end of loading (plates, periodic cells) [-]")
+    target_porosity: float = Field(0.0, ge=0, lt=1, description="end of loading of a periodic cell when reached first (0 = off) [-]")
+    unload: bool = Field(False, description="reverse the loading once the target is reached")
+    max_time: float = Field(1e9, gt=0, description="simulated time limit [s]")
+
+
+class FemScenario(Model):
+    """Scenario of the 2D finite-strain FEM engine (see the module docstring)."""
+
+    kind: Literal["fem"]
+    run: RunSettings = Field(default_factory=RunSettings)
+    geometry: FemGeometry = Field(default_factory=FemGeometry)
+    material: FemMaterialTable = Field(default_factory=FemMaterialTable)
+    contact: FemContactTable = Field(default_factory=FemContactTable)
+    solver: FemSolverTable = Field(default_factory=FemSolverTable)
+    loading: FemLoadingTable = Field(default_factory=FemLoadingTable)
+
+    def build(self) -> "FemEngine":
+        return FemEngine(self)
+
+
+def _material(t: FemMaterialTable) -> Material:
+    g = np.array([p[0] for p in t.shear_prony]) if t.shear_prony else np.zeros(0)
+    tg = np.array([p[1] for p in t.shear_prony]) if t.shear_prony else np.zeros(0)
+    k = np.array([p[0] for p in t.bulk_prony]) if t.bulk_prony else np.zeros(0)
+    tk = np.array([p[1] for p in t.bulk_prony]) if t.bulk_prony else np.zeros(0)
+    return Material(t.young, t.poisson, t.density, t.model, g, tg, k, tk)
+
+
+class FemEngine:
+    """Engine protocol (:mod:`grainpress.engine`) over a :class:`FemSystem`."""
+
+    kind = "fem"
+    _STAGES = ("loading", "unloading", "done")
+
+    def __init__(self, scenario: FemScenario):
+        self.scenario = sc = scenario
+        threads = sc.run.threads or numba.config.NUMBA_NUM_THREADS
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+        geo, load = sc.geometry, sc.loading
+        mat = _material(sc.material)
+        contact = ContactSettings(sc.contact.penalty, sc.contact.tangential_ratio, sc.contact.friction,
+                                  sc.contact.wall_friction, sc.contact.max_depth)
+        walls = None
+        if geo.type == "box":
+            width = geo.width
+            if width is None:
+                a, b = geo.d_min, geo.d_max  # E[D^2]: uniform by number, or pdf ~ 1/D^2 (volume)
+                ed2 = (a * a + a * b + b * b) / 3.0 if geo.distribution == "number" else a * b
+                area = geo.n_particles * np.pi * ed2 / 4.0
+                width = float(np.sqrt(area / geo.packing_fraction * 0.42 / 0.51))
+            mesh = random_box_packing(geo.n_particles, geo.d_min, geo.d_max, geo.packing_fraction, width,
+                                      geo.distribution, sc.run.seed, geo.n_triangles)
+            xmin, ymin, xmax, ymax = mesh.box
+            walls = Walls.box(xmin, ymin, xmax, ymax, load.wall_velocity)
+        elif geo.type == "disk_between_plates":
+            r = 0.5 * geo.diameter
+            mesh = assemble_disks(np.array([[0.0, 0.0]]), np.array([r]), geo.n_triangles)
+            walls = Walls(np.array([[0.0, -r], [0.0, r]]), np.array([[0.0, 1.0], [0.0, -1.0]]),
+                          np.array([[0.0, 0.0], [0.0, -load.wall_velocity]]))
+        elif geo.type == "square_lattice":
+            mesh = square_lattice_cell(geo.diameter, geo.n_triangles)
+        elif geo.type == "hexagonal_lattice":
+            mesh = hexagonal_lattice_cell(geo.diameter, geo.n_triangles)
+        else:
+            mesh = random_periodic_packing(geo.n_particles, geo.d_min, geo.d_max, geo.packing_fraction,
+                                           geo.distribution, sc.run.seed, geo.n_triangles)
+        s = sc.solver
+        self.system = FemSystem(mesh, mat, contact, walls, damping=s.damping, mass_scaling=s.mass_scaling,
+                                target_dt=s.target_dt, dt_safety=s.dt_safety,
+                                cell_strain_rate=load.strain_rate if mesh.cell is not None else 0.0,
+                                regularization=s.regularization)
+        self.mesh_report = mesh_quality(mesh.points, mesh.triangles)
+        self.stage = 0
+        self.top0 = float(self.system.wall_point[1, 1]) if walls is not None else 0.0
+        self.height0 = self._height()
+        self._curve: list[tuple[float, float, float]] = [self._curve_point()]
+
+    # ------------------------------------------------------------------ protocol
+    def _height(self) -> float:
+        s = self.system
+        if s.periodic:
+            return float(s.cell[1])
+        return float(s.wall_point[1, 1] - s.wall_point[0, 1])
+
+    def _stress(self) -> float:
+        """Compressive stress on the loading boundary [Pa]: top-wall force over the width
+        (box), over the diameter (plates: force per unit thickness / D), or minus the cell
+        force over the cell width (periodic)."""
+        s = self.system
+        if s.periodic:
+            return float(-s.cell_force[1] / s.cell[0])
+        if self.scenario.geometry.type == "box":
+            width = float(s.wall_point[3, 0] - s.wall_point[2, 0])
+            return float(s.wall_force[1, 1] / width)
+        return float(s.wall_force[1, 1] / self.scenario.geometry.diameter)
+
+    def _curve_point(self):
+        return (self.system.packing_fraction(), self._stress(), self.system.time)
+
+    def _loaded(self) -> bool:
+        s, load, geo = self.system, self.scenario.loading, self.scenario.geometry
+        if geo.type == "box":
+            return s.packing_fraction() >= load.target_packing_fraction
+        strain = 1.0 - self._height() / self.height0
+        if s.periodic and load.target_porosity > 0 and 1.0 - s.packing_fraction() <= load.target_porosity:
+            return True
+        return strain >= load.target_strain
+
+    def _unloaded(self) -> bool:
+        s = self.system
+        if s.periodic:
+            return s.cell_strain() <= 1e-12
+        return s.wall_force[1, 1] <= 0.0 or s.wall_point[1, 1] >= self.top0
+
+    def _update_stage(self):
+        s = self.system
+        if s.time >= self.scenario.loading.max_time:
+            self.stage = 2
+            return
+        if self.stage == 0 and self._loaded():
+            if self.scenario.loading.unload:
+                self.stage = 1
+                if s.periodic:
+                    s.start_unloading()
+                else:
+                    s.walls.velocity[1] = -s.walls.velocity[1]
+            else:
+                self.stage = 2
+        elif self.stage == 1 and self._unloaded():
+            self.stage = 2
+
+    @property
+    def step(self) -> int:
+        return int(self.system.step)
+
+    @property
+    def time(self) -> float:
+        return float(self.system.time)
+
+    @property
+    def finished(self) -> bool:
+        return self.stage == 2
+
+    def advance(self, max_steps: int) -> int:
+        done = 0
+        s = self.system
+        implicit = self.scenario.solver.type == "implicit"
+        while done < max_steps and not self.finished:
+            if implicit:
+                s.implicit_step(self.scenario.solver.load_step)
+            else:
+                s.explicit_step()
+            done += 1
+            stage = self.stage
+            self._update_stage()
+            if implicit or s.step % 50 == 0 or self.stage != stage:
+                self._curve.append(self._curve_point())
+        return done
+
+    def record(self) -> dict[str, float]:
+        s = self.system
+        e = s.energies()
+        pairs, length, per = s.contacts()
+        row = {"time": s.time, "step": float(s.step), "dt": s.dt, "packing_fraction": s.packing_fraction(),
+               "porosity": 1.0 - s.packing_fraction(), "stress": self._stress(), "stage": float(self.stage),
+               "mean_coordination": float(per.mean()), "n_contacts": float(pairs.shape[0]),
+               "mean_contact_length": float(length.mean()) if length.size else 0.0,
+               "kinetic_over_stored": e["kinetic"] / e["stored"] if e["stored"] > 0 else 0.0,
+               "min_nodal_J": float(s._w["Jn"].min())}
+        for k in ("stored", "contact", "kinetic", "viscous", "frictional", "damping", "external", "balance_error"):
+            row[f"energy_{k}"] = float(e[k])
+        if s.periodic:
+            row["cell_strain"] = s.cell_strain()
+        else:
+            for w in range(s.wall_force.shape[0]):
+                row[f"wall{w}_fx"] = float(s.wall_force[w, 0])
+                row[f"wall{w}_fy"] = float(s.wall_force[w, 1])
+        return row
+
+    def snapshot(self) -> dict[str, Any]:
+        s = self.system
+        st = s.element_stress()
+        table = s.particle_table()
+        pairs, length, per = s.contacts()
+        snap: dict[str, Any] = {
+            "kind": "fem", "time": s.time, "step": s.step,
+            "mesh": {"points": s.x.copy(), "triangles": s.tri.copy(), "particle": s.mesh.element_particle.copy(),
+                     "point_data": {"displacement": s.x - s.X, "velocity": s.v.copy(),
+                                    "nodal_J": s._w["Jn"].copy()},
+                     "cell_data": {"stress": st[:, :3].copy(), "stress_zz": st[:, 3].copy(),
+                                   "pressure": -(st[:, 0] + st[:, 1] + st[:, 3]) / 3.0, "J": s._w["Je"].copy()}},
+            "walls": {"point": s.wall_point.copy(), "normal": s.walls.normal.copy(), "force": s.wall_force.copy()},
+            "particles": {"area": table[:, 0].copy(), "centroid": table[:, 1:3].copy(),
+                          "projection": table[:, 3:5].copy(), "contacts": per.astype(np.int64),
+                          "wall_contacts": s.wall_contacts().astype(np.int64)},
+            "contacts": {"pairs": pairs.astype(np.int64), "length": length.copy()},
+        }
+        if s.periodic:
+            snap["cell"] = {"size": s.cell.copy(), "origin": np.zeros(2)}
+        return snap
+
+    _ARRAYS = ("x", "v", "wall_point", "cell", "cell_program", "Qd", "S", "QH", "tH", "slot_code", "slot_a",
+               "slot_b", "slot_rec", "f_int", "f_con", "wall_force", "cell_force")
+
+    def get_state(self) -> dict[str, np.ndarray | int | float | str]:
+        s = self.system
+        st: dict[str, Any] = {k: np.array(getattr(s, k), copy=True) for k in self._ARRAYS}
+        st["wall_velocity"] = s.walls.velocity.copy()
+        st.update(time=float(s.time), step=int(s.step), dt=float(s.dt), stored=float(s.stored),
+                  contact_energy=float(s.contact_energy), initial_energy=float(s.initial_energy),
+                  stage=int(self.stage))
+        for k in ENERGY_KEYS:
+            st[f"energy_{k}"] = float(s.energy[k])
+        st["curve"] = np.array(self._curve, dtype=np.float64)
+        return st
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        s = self.system
+        missing = [k for k in self._ARRAYS if k not in state]
+        if missing:
+            raise ScenarioError(f"checkpoint: missing FEM state arrays {missing}")
+        for k in self._ARRAYS:
+            cur = getattr(s, k)
+            arr = np.asarray(state[k], dtype=cur.dtype)
+            if arr.shape != cur.shape:
+                raise ScenarioError(f"checkpoint: {k} has shape {arr.shape}, the scenario builds {cur.shape}")
+            setattr(s, k, arr.copy())
+        s.walls.velocity = np.asarray(state["wall_velocity"], dtype=np.float64).copy()
+        s.time, s.step, s.dt = float(state["time"]), int(state["step"]), float(state["dt"])
+        s.stored, s.contact_energy = float(state["stored"]), float(state["contact_energy"])
+        s.initial_energy = float(state["initial_energy"])
+        for k in ENERGY_KEYS:
+            s.energy[k] = float(state[f"energy_{k}"])
+        self.stage = int(state["stage"])
+        self._curve = [tuple(r) for r in np.asarray(state["curve"]).reshape(-1, 3)]
+        # refresh the output work arrays (stresses, nodal J) without touching the state
+        s._evaluate(s.x, s.x, 0.0, np.zeros_like(s.wall_point))
+
+    def summary(self) -> dict[str, float | int | str]:
+        s = self.system
+        e = s.energies()
+        curve = np.array(self._curve)
+        return {"n_particles": s.mesh.n_particles, "n_elements": s.mesh.n_elements, "steps": s.step,
+                "time": s.time, "final_packing_fraction": s.packing_fraction(),
+                "max_stress": float(curve[:, 1].max()), "energy_external": e["external"],
+                "energy_stored": e["stored"], "energy_viscous": e["viscous"], "energy_frictional": e["frictional"],
+                "energy_damping": e["damping"], "energy_balance_error": e["balance_error"],
+                "mesh_min_angle_deg": self.mesh_report["min_angle_deg"]}
+
+    def figures(self, run_dir: Path) -> list[Path]:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        curve = np.array(self._curve)
+        fig, ax = plt.subplots(figsize=(5, 4))
+        ax.plot(curve[:, 0], curve[:, 1] / self.system.material.young, "-")
+        ax.set_xlabel("packing fraction [-]")
+        ax.set_ylabel("stress / E [-]")
+        ax.set_yscale("symlog", linthresh=1e-5)
+        ax.set_title("stress on the loading boundary")
+        fig.tight_layout()
+        path = Path(run_dir) / "fem_stress_packing_fraction.png"
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        return [path]
