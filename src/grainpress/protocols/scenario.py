@@ -1,0 +1,699 @@
+"""The ``lab`` scenario: prepare a DEM specimen, then run a list of stages, each ending on
+a condition (coke study, sections 3-4).
+
+::
+
+    kind = "lab"
+    [run]
+    name = "triaxial"
+    [specimen]
+    count = 3000
+    distribution = "mono"         # mono | uniform_number | uniform_volume | list
+    radius = 1.87e-3              # [m]
+    method = "cloud"              # cloud | expansion | deposition | file | state
+    container = "box"             # box | cylinder | periodic
+    porosity = 0.84               # cloud/expansion: porosity of the prepared container
+    [material]                    # coke, Table 1
+    density = 1377.0
+    young = 681e6
+    stiffness_ratio = 0.385
+    friction_angle = 0.31         # [rad]
+    local_damping = 0.4
+    density_scaling = 100.0       # masses x 100, recorded in the summary
+    [[stages]]
+    type = "consolidate"
+    pressure = 1.0e5
+    [[stages]]
+    type = "triaxial"
+    axial_strain = 0.15
+    strain_rate = 0.05
+
+Stages: ``consolidate`` (every axis servo-controlled to ``pressure``; ends when every
+wall stress is within ``stress_tol`` of it and the unbalanced force ratio is below
+``unbalanced_tol``; the strain reference is reset at its end), ``triaxial`` (axial
+strain rate, lateral servo at ``lateral_stress``; ends at the target axial strain: a
+lower target than the current strain unloads, a higher one reloads), ``oedometer``
+(upper platen at the rate, lower one and lateral walls fixed; ends at ``axial_strain`` or
+``axial_stress``), ``probe`` (every wall stress-controlled to the state at the stage
+start plus the Rendulic increment of ``norm`` and ``alpha_deg``; ends at equilibrium:
+stresses within tolerance, unbalanced force and strain rate (``creep_rate``) low; the
+strain response and eq. 25 are in the summary), ``hold`` (every axis servo-controlled at
+the lateral pressure and the axial stress found at its start, until the specimen is at
+rest: run it before probing a state taken on a loading path, whose creep would otherwise
+be counted as the response), ``save`` (writes the engine's exact
+state to an ``.npz`` file, from which ``method = "state"`` specimens start).  An optional
+top-level ``[probe]`` table appends one probe stage, so that a campaign can vary
+``probe.alpha_deg`` (see :mod:`grainpress.protocols.probes`).
+
+Every stage tracks the inertial number ``I = eps_dot d sqrt(rho / p)`` with the
+*scaled* density and warns (summary ``warnings``, Python ``warnings``) when ``I > 1e-3``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import numba
+import numpy as np
+from pydantic import Field, model_validator
+
+from ..analysis import inertial_number, peak, rendulic_second_order_work, triaxial_stress_ratio, unstable_cones
+from ..dem import preparation as prep
+from ..errors import ScenarioError
+from ..scenario import Model, RunSettings
+from . import loading as ld
+
+QUASI_STATIC_I = 1e-3
+
+
+class SpecimenSpec(Model):
+    """``[specimen]``: particles, container and preparation method."""
+
+    count: int = Field(300, ge=2, le=2_000_000, description="number of spheres")
+    distribution: Literal["mono", "uniform_number", "uniform_volume", "list"] = Field("mono", description="size distribution")
+    radius: float = Field(1.87e-3, gt=0, le=1.0, description="radius for mono [m]")
+    radius_min: float | None = Field(None, gt=0, le=1.0, description="smallest radius [m] (uniform_*)")
+    radius_max: float | None = Field(None, gt=0, le=1.0, description="largest radius [m] (uniform_*)")
+    classes: list[tuple[float, float]] | None = Field(None, description="(diameter [m], volume fraction) pairs (list)")
+    method: Literal["cloud", "expansion", "deposition", "file", "state"] = Field("cloud", description="preparation method")
+    container: Literal["box", "cylinder", "periodic"] = Field("box", description="container")
+    porosity: float = Field(0.84, gt=0.3, lt=0.99, description="porosity of the prepared container (cloud, expansion) [-]")
+    aspect: float = Field(1.0, gt=0.2, le=5.0, description="height / width of the container [-]")
+    file: str | None = Field(None, min_length=1, description="x y z r packing file (method = file)")
+    state_file: str | None = Field(None, min_length=1, description=".npz written by a save stage (method = state)")
+    export: str | None = Field(None, min_length=1, description="write the prepared packing as x y z r to this file")
+    grow_steps: int = Field(4000, ge=10, le=10_000_000, description="radius-expansion steps [steps]")
+
+    @model_validator(mode="after")
+    def _needs(self):
+        if self.method == "file" and self.file is None:
+            raise ValueError("specimen.file: required for method = 'file'")
+        if self.method == "state" and self.state_file is None:
+            raise ValueError("specimen.state_file: required for method = 'state'")
+        return self
+
+
+class LabMaterial(Model):
+    """``[material]``: linear Cundall-Strack spheres (YADE FrictMat), frictionless walls."""
+
+    density: float = Field(1377.0, gt=0, le=1e5, description="grain density [kg/m3]")
+    young: float = Field(681e6, gt=0, le=1e13, description="Young's modulus E: contact stiffness kn = E R [Pa]")
+    stiffness_ratio: float = Field(0.385, gt=0, le=1.0, description="kt / kn [-]")
+    friction_angle: float = Field(0.31, ge=0, lt=1.5, description="interparticle friction angle [rad]")
+    local_damping: float = Field(0.4, ge=0, lt=1, description="Cundall's local damping (YADE NewtonIntegrator damping) [-]")
+    density_scaling: float = Field(1.0, ge=1.0, le=1e8, description="factor on every mass (explicit, recorded) [-]")
+
+    def params(self) -> prep.MaterialParams:
+        return prep.MaterialParams(density=self.density, young=self.young, stiffness_ratio=self.stiffness_ratio,
+                                   friction_angle=self.friction_angle, local_damping=self.local_damping,
+                                   density_scaling=self.density_scaling)
+
+
+class LabIntegration(Model):
+    """``[integration]``: time step and how often end conditions are tested."""
+
+    dt_safety: float = Field(0.3, gt=0, le=1.0, description="dt = dt_safety x min sqrt(m/k) [-]")
+    dt: float | None = Field(None, gt=0, description="time step [s] (overrides dt_safety)")
+    check_every: int = Field(100, ge=1, le=1_000_000, description="steps between end-condition tests [steps]")
+
+
+class _Servo(Model):
+    rate_max: float = Field(0.5, gt=0, le=100.0, description="largest servo strain rate [1/s]")
+    servo_periods: float = Field(1.0, gt=0.2, le=1000.0, description="servo time constant in wave transit times [-]")
+    max_time: float = Field(20.0, gt=0, description="simulated-time limit of the stage; reaching it is a warning [s]")
+
+
+class ConsolidateStage(_Servo):
+    type: Literal["consolidate"]
+    pressure: float = Field(..., gt=0, le=1e9, description="isotropic target stress [Pa]")
+    stress_tol: float = Field(0.01, gt=0, le=0.5, description="relative tolerance on every wall stress [-]")
+    unbalanced_tol: float = Field(0.01, gt=0, le=1.0, description="unbalanced force ratio to reach [-]")
+
+
+class TriaxialStage(_Servo):
+    type: Literal["triaxial"]
+    axial_strain: float = Field(..., ge=-0.5, le=0.6, description="target axial strain, compression positive [-]")
+    strain_rate: float = Field(0.05, gt=0, le=100.0, description="axial strain rate magnitude [1/s]")
+    lateral_stress: float | None = Field(None, gt=0, le=1e9, description="lateral stress [Pa] (default: last consolidation)")
+
+
+class OedometerStage(_Servo):
+    type: Literal["oedometer"]
+    axial_strain: float | None = Field(None, gt=-0.5, le=0.9, description="target axial strain [-]")
+    axial_stress: float | None = Field(None, gt=0, le=1e10, description="target axial (platen) stress [Pa]")
+    strain_rate: float = Field(0.05, gt=-100.0, le=100.0, description="platen strain rate, compression positive [1/s]")
+
+    @model_validator(mode="after")
+    def _target(self):
+        if self.axial_strain is None and self.axial_stress is None:
+            raise ValueError("stages.oedometer: give axial_strain and/or axial_stress")
+        if self.strain_rate == 0:
+            raise ValueError("stages.oedometer.strain_rate: must be non-zero [1/s]")
+        return self
+
+
+class ProbeStage(_Servo):
+    type: Literal["probe"] = "probe"
+    alpha_deg: float = Field(..., ge=0, lt=360, description="Rendulic angle alpha [deg]")
+    norm: float = Field(1.0e4, ge=0, le=1e9, description="norm of the stress increment |dsigma| [Pa] (0: creep reference)")
+    duration: float | None = Field(None, gt=0, description="fixed probe duration [s] instead of the equilibrium end")
+    stress_tol: float = Field(0.02, gt=0, le=0.5, description="tolerance on every stress, fraction of norm [-]")
+    unbalanced_tol: float = Field(0.01, gt=0, le=1.0, description="unbalanced force ratio to reach [-]")
+    rate_max: float = Field(0.05, gt=0, le=100.0, description="largest servo strain rate [1/s] (study: 0.05)")
+    servo_periods: float = Field(3.0, gt=0.2, le=1000.0, description="servo time constant in wave transit times [-]")
+    creep_rate: float = Field(2e-3, gt=0, le=10.0, description="largest strain rate over the last check interval [1/s]")
+    max_time: float = Field(0.2, gt=0, description="simulated-time limit [s]; an unstable direction never equilibrates")
+
+
+class ProbeTable(Model):
+    """``[probe]``: one probe stage appended after ``stages`` (campaign-friendly)."""
+
+    alpha_deg: float = Field(..., ge=0, lt=360, description="Rendulic angle alpha [deg]")
+    norm: float = Field(1.0e4, ge=0, le=1e9, description="|dsigma| [Pa] (0: creep reference run)")
+    duration: float | None = Field(None, gt=0, description="fixed probe duration [s] instead of the equilibrium end")
+    rate_max: float = Field(0.05, gt=0, le=100.0, description="largest servo strain rate [1/s]")
+    servo_periods: float = Field(3.0, gt=0.2, le=1000.0, description="servo time constant in wave transit times [-]")
+    stress_tol: float = Field(0.02, gt=0, le=0.5, description="tolerance, fraction of norm [-]")
+    unbalanced_tol: float = Field(0.01, gt=0, le=1.0, description="unbalanced force ratio [-]")
+    creep_rate: float = Field(2e-3, gt=0, le=10.0, description="largest strain rate over the last check interval [1/s]")
+    max_time: float = Field(0.2, gt=0, description="simulated-time limit [s]; an unstable direction never equilibrates")
+
+
+class HoldStage(_Servo):
+    type: Literal["hold"]
+    lateral_stress: float | None = Field(None, gt=0, le=1e9, description="lateral target [Pa] (default: last consolidation)")
+    axial_stress: float | None = Field(None, gt=0, le=1e10, description="axial target [Pa] (default: measured at the stage start)")
+    stress_tol: float = Field(0.005, gt=0, le=0.5, description="relative tolerance on every wall stress [-]")
+    unbalanced_tol: float = Field(0.002, gt=0, le=1.0, description="unbalanced force ratio to reach [-]")
+    creep_rate: float = Field(2e-3, gt=0, le=10.0, description="largest strain rate over the last check interval [1/s]")
+    servo_periods: float = Field(3.0, gt=0.2, le=1000.0, description="servo time constant in wave transit times [-]")
+    max_time: float = Field(0.5, gt=0, description="simulated-time limit [s]")
+
+
+class SaveStage(Model):
+    type: Literal["save"]
+    file: str = Field(..., min_length=1, description="path of the .npz state to write")
+
+
+Stage = Annotated[Union[ConsolidateStage, TriaxialStage, OedometerStage, ProbeStage, HoldStage, SaveStage],
+                  Field(discriminator="type")]
+
+
+class LabScenario(Model):
+    """A lab test: specimen preparation then stages (see the module docstring)."""
+
+    kind: Literal["lab"]
+    run: RunSettings = Field(default_factory=RunSettings)
+    specimen: SpecimenSpec = Field(default_factory=SpecimenSpec)
+    material: LabMaterial = Field(default_factory=LabMaterial)
+    integration: LabIntegration = Field(default_factory=LabIntegration)
+    stages: list[Stage] = Field(default_factory=list)
+    probe: ProbeTable | None = None
+
+    @model_validator(mode="after")
+    def _stages(self):
+        if not self.stages and self.probe is None:
+            raise ValueError("stages: give at least one stage (or a [probe] table)")
+        for i, s in enumerate(self.all_stages()):
+            if self.specimen.container == "cylinder" and s.type in ("consolidate", "triaxial", "probe", "hold"):
+                raise ValueError(f"stages[{i}]: a cylinder specimen only supports oedometer and save stages "
+                                 "(the lateral wall is not servo-controlled)")
+        return self
+
+    def all_stages(self) -> list:
+        out = list(self.stages)
+        if self.probe is not None:
+            out.append(ProbeStage(type="probe", **self.probe.model_dump()))
+        return out
+
+    def build(self) -> "LabEngine":
+        return LabEngine(self)
+
+
+# ------------------------------------------------------------------------ engine
+_ROW_KEYS = ("time", "stage", "sigma_x", "sigma_y", "sigma_z", "p", "q", "eta", "eps_x", "eps_y", "eps_z", "eps_v",
+             "porosity", "coordination_number", "n_contacts", "kinetic_energy", "unbalanced_force", "inertial_number")
+
+
+def _load_state_file(path: str) -> dict[str, Any]:
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(f"specimen.state_file: {path!r} does not exist (write it with a stage type = 'save')")
+    with np.load(p, allow_pickle=False) as z:
+        return {k: (z[k].item() if z[k].ndim == 0 else z[k].copy()) for k in z.files}
+
+
+class LabEngine:
+    """:class:`~grainpress.engine.Engine` of a :class:`LabScenario`."""
+
+    kind = "dem"
+
+    def __init__(self, scenario: LabScenario):
+        self.scenario = sc = scenario
+        self.threads = sc.run.threads or numba.config.NUMBA_NUM_THREADS
+        rng = np.random.default_rng(sc.run.seed)
+        sp = sc.specimen
+        mat = sc.material.params()
+        dts = sc.integration.dt_safety
+        loaded = None
+        if sp.method == "state":
+            loaded = _load_state_file(sp.state_file)
+            if str(loaded.get("lab.material", "")) != sc.material.model_dump_json():
+                raise ScenarioError(f"material: must equal the [material] of the run that wrote {sp.state_file!r} "
+                                    f"(friction is not part of the saved state); it was {loaded.get('lab.material')}")
+            c = prep.Container(str(loaded["lab.container"]), np.asarray(loaded["lab.lo"], float), np.asarray(loaded["lab.hi"], float))
+            sim = prep.make_simulation(np.asarray(loaded["particles.position"]), np.asarray(loaded["particles.radius"]), c, mat,
+                                       dt=float(loaded["dt"]))
+            spec = prep.Specimen(sim, c, mat, {"method": "state", "file": sp.state_file})
+        elif sp.method == "file":
+            spec = prep.prepare_from_file(sp.file, sp.container, mat, dt_safety=dts)
+        else:
+            radius = prep.size_distribution(rng, sp.count, sp.distribution, sp.radius, sp.radius_min, sp.radius_max, sp.classes)
+            if sp.method == "cloud":
+                spec = prep.prepare_cloud(rng, radius, sp.container, sp.porosity, mat, sp.aspect, dt_safety=dts)
+            elif sp.method == "expansion":
+                spec = prep.prepare_expansion(rng, radius, sp.container, sp.porosity, mat, sp.aspect, grow_steps=sp.grow_steps,
+                                              dt_safety=dts)
+            else:
+                spec = prep.prepare_deposition(rng, radius, sp.container, mat, dt_safety=dts)
+        if sc.integration.dt is not None:
+            if sc.integration.dt > spec.sim.critical_dt:
+                raise ScenarioError(f"integration.dt: {sc.integration.dt:.4g} s is above the critical time step "
+                                    f"{spec.sim.critical_dt:.4g} s")
+            spec.sim.dt = float(sc.integration.dt)
+        if sp.export:
+            prep.export_packing(spec, sp.export, comment=f"grainpress lab specimen {sc.run.name}")
+        self.spec = spec
+        self.sim = sim = spec.sim
+        p = sim.particles
+        self.loading = ld.Loading(spec.container.kind, mat.young, float(p.radius.mean()),
+                                  float((4 / 3 * np.pi * p.radius**3).sum()), float(p.mass.sum()))
+        ld.attach(sim, self.loading)
+        self.stages = sc.all_stages()
+        self.stage_index = 0
+        self.stage_start_step = sim.step
+        self.stage_start_time = sim.time
+        self.stage_sigma0 = np.zeros(3)
+        self.stage_len0 = np.ones(3)
+        self.prev_lengths = np.ones(3)
+        self.last_pressure = 0.0
+        self.statuses: list[str] = []
+        self.stage_inertials: list[str] = []
+        self.warnings: list[str] = []
+        self.stage_max_inertial = 0.0
+        self.probe_results: list[list[float]] = []
+        self._rows: list[list[float]] = []
+        self._entered = False
+        L, _ = self.loading.geometry(sim)
+        self.loading.ref_lengths = L.copy()
+        self.ref_volume = self.loading.volume(sim)
+        self.initial_porosity = float("nan")
+        if loaded is not None:
+            sim_keys = {k: v for k, v in loaded.items() if not k.startswith(("lab.", "engine."))}
+            sim.set_state(sim_keys)
+            self.loading._cache_step = -1
+            self.loading.ref_lengths = np.asarray(loaded["lab.ref_lengths"], float).copy()
+            self.ref_volume = float(loaded["lab.ref_volume"])
+            self.last_pressure = float(loaded["lab.last_pressure"])
+            self.initial_porosity = float(loaded["lab.initial_porosity"])
+            self.stage_start_step = sim.step
+            self.stage_start_time = sim.time
+
+    # ---------------------------------------------------------------- contract
+    @property
+    def step(self) -> int:
+        return self.sim.step
+
+    @property
+    def time(self) -> float:
+        return self.sim.time
+
+    @property
+    def finished(self) -> bool:
+        return self.stage_index >= len(self.stages)
+
+    # ---------------------------------------------------------------- observables
+    def stresses(self) -> np.ndarray:
+        return ld.axis_stresses(self.sim, self.loading)
+
+    def strains(self) -> np.ndarray:
+        """Engineering strains (3,), compression positive, from the reference lengths."""
+        L, _ = self.loading.geometry(self.sim)
+        return (self.loading.ref_lengths - L) / self.loading.ref_lengths
+
+    def porosity(self) -> float:
+        return 1.0 - self.loading.solid_volume / self.loading.volume(self.sim)
+
+    def unbalanced(self) -> float:
+        return prep.unbalanced_force(self.sim)
+
+    def inertial(self) -> float:
+        """Inertial number of the current loading (``analysis.inertial_number``): the
+        imposed axial strain rate (or, under pure servo control, the largest servo rate),
+        mean diameter, the scaled grain density, mean stress (floor 1 Pa)."""
+        s = self.stresses()
+        pm = float(np.nanmean(s)) if np.any(np.isfinite(s)) else 0.0
+        rho = self.loading.mass / self.loading.solid_volume
+        imposed = np.isin(self.loading.modes, (ld.RATE, ld.PLATEN))
+        # the imposed rate where there is one (servo corrections are transients), else the servo's
+        rates = np.abs(self.loading.last_rate[imposed] if imposed.any() else self.loading.last_rate)
+        rate = float(rates.max())
+        return float(inertial_number(rate, 2 * self.loading.radius, rho, max(pm, 1.0)))
+
+    def record(self) -> dict[str, float]:
+        sim = self.sim
+        s = self.stresses()
+        e = self.strains()
+        sl = 0.5 * (s[0] + s[1]) if np.all(np.isfinite(s[:2])) else float("nan")
+        pm = (s[0] + s[1] + s[2]) / 3.0
+        eta = float(triaxial_stress_ratio(s[2], sl)) if np.isfinite(sl) and (s[2] + 2 * sl) != 0 else float("nan")
+        row = {
+            "time": sim.time, "stage": float(min(self.stage_index, len(self.stages) - 1)), "sigma_x": s[0], "sigma_y": s[1], "sigma_z": s[2], "p": pm,
+            "q": s[2] - sl, "eta": eta, "eps_x": e[0], "eps_y": e[1], "eps_z": e[2],
+            "eps_v": float((self.ref_volume - self.loading.volume(sim)) / self.ref_volume), "porosity": self.porosity(),
+            "coordination_number": sim.coordination(), "n_contacts": float(sim.n_contacts),
+            "kinetic_energy": sim.energy()["kinetic"], "unbalanced_force": self.unbalanced(), "inertial_number": self.inertial(),
+        }
+        row = {k: float(v) for k, v in row.items()}
+        self._rows.append([row[k] for k in _ROW_KEYS])
+        return row
+
+    def snapshot(self) -> dict[str, Any]:
+        sim = self.sim
+        p = sim.particles
+        snap: dict[str, Any] = {
+            "kind": "dem", "time": float(sim.time), "step": int(sim.step),
+            "particles": {"position": p.position.copy(), "radius": p.radius.copy(), "velocity": p.velocity.copy(),
+                          "angular_velocity": p.angular_velocity.copy(), "force": p.force.copy(), "torque": p.torque.copy(),
+                          "mass": p.mass.copy(), "material": p.material.astype(np.int64), "id": p.id.astype(np.int64)},
+            "contacts": sim.contacts(),
+            "walls": {"kind": np.array([w.kind for w in sim.walls], dtype=str),
+                      "point": np.array([w.point for w in sim.walls], float).reshape(-1, 3),
+                      "normal": np.array([w.normal for w in sim.walls], float).reshape(-1, 3),
+                      "radius": np.array([getattr(w, "radius", 0.0) for w in sim.walls], float),
+                      "force": sim.wall_force.copy().reshape(-1, 3)},
+        }
+        if sim.cell is not None:
+            snap["cell"] = {"size": sim.cell.size.copy(), "origin": sim.cell.origin.copy()}
+        return snap
+
+    # ---------------------------------------------------------------- stages
+    def _enter(self, st) -> None:
+        """Set the loading modes of stage ``st`` (called at its first step)."""
+        lo = self.loading
+        sim = self.sim
+        self.stage_start_step = sim.step
+        self.stage_start_time = sim.time
+        self.stage_sigma0 = self.stresses()
+        self.stage_len0 = lo.geometry(sim)[0].copy()
+        self.stage_max_inertial = 0.0
+        self.prev_lengths = self.stage_len0.copy()
+        if st.type == "save":
+            return
+        lo.rate_max = st.rate_max
+        lo.servo_periods = st.servo_periods
+        if st.type == "consolidate":
+            lo.modes[:] = ld.STRESS
+            lo.values[:] = st.pressure
+        elif st.type == "triaxial":
+            lat = st.lateral_stress if st.lateral_stress is not None else self.last_pressure
+            if not lat > 0:
+                raise ScenarioError("stages.triaxial.lateral_stress: no consolidation before it; give lateral_stress [Pa]")
+            sign = 1.0 if st.axial_strain >= self.strains()[2] else -1.0
+            lo.modes[:] = [ld.STRESS, ld.STRESS, ld.RATE]
+            lo.values[:] = [lat, lat, sign * st.strain_rate]
+        elif st.type == "oedometer":
+            lo.modes[:] = [ld.FIXED, ld.FIXED, ld.PLATEN]
+            lo.values[:] = [0.0, 0.0, st.strain_rate]
+        elif st.type == "hold":
+            lat = st.lateral_stress if st.lateral_stress is not None else self.last_pressure
+            if not lat > 0:
+                lat = 0.5 * (self.stage_sigma0[0] + self.stage_sigma0[1])
+            ax = st.axial_stress if st.axial_stress is not None else self.stage_sigma0[2]
+            lo.modes[:] = ld.STRESS
+            lo.values[:] = [lat, lat, ax]
+        elif st.type == "probe":
+            if np.any(~np.isfinite(self.stage_sigma0)):
+                raise ScenarioError("stages.probe: needs a box or periodic specimen with measured stresses")
+            a = math.radians(st.alpha_deg)
+            dl = st.norm * math.cos(a) / math.sqrt(2.0)
+            da = st.norm * math.sin(a)
+            lo.modes[:] = ld.STRESS
+            s0 = self.stage_sigma0
+            sl0 = 0.5 * (s0[0] + s0[1])
+            lo.values[:] = [sl0 + dl, sl0 + dl, s0[2] + da]
+
+    def _done(self, st) -> bool:
+        sim = self.sim
+        t = sim.time - self.stage_start_time
+        if st.type == "save":
+            return True
+        self.stage_max_inertial = max(self.stage_max_inertial, self.inertial())
+        L = self.loading.geometry(sim)[0].copy()
+        creep = float(np.abs(L / self.prev_lengths - 1.0).max()) / (self.scenario.integration.check_every * sim.dt)
+        self.prev_lengths = L
+        if st.type == "probe" and st.duration is not None:
+            if t >= st.duration - 0.5 * sim.dt:
+                self.statuses.append("done")
+                return True
+            return False
+        if st.type in ("consolidate", "probe", "hold"):
+            targets = self.loading.values
+            if st.type == "consolidate":
+                tol = np.full(3, st.stress_tol * st.pressure)
+            elif st.type == "probe":
+                tol = np.full(3, st.stress_tol * max(st.norm, 1e-3 * float(np.abs(targets).max())))
+            else:
+                tol = st.stress_tol * np.abs(targets)
+            ok = all(abs(s - targets[k]) <= tol[k] for k, s in ld.wall_stress_list(sim, self.loading))
+            if st.type != "consolidate":
+                ok = ok and creep <= st.creep_rate
+            done = ok and self.unbalanced() < st.unbalanced_tol
+        elif st.type == "triaxial":
+            e = self.strains()[2]
+            done = e >= st.axial_strain if self.loading.values[2] > 0 else e <= st.axial_strain
+        else:
+            done = False
+            if st.axial_strain is not None:
+                e = self.strains()[2]
+                done = e >= st.axial_strain if st.strain_rate > 0 else e <= st.axial_strain
+            if st.axial_stress is not None:
+                sz = self.stresses()[2]
+                done = done or (sz >= st.axial_stress if st.strain_rate > 0 else sz <= st.axial_stress)
+        if not done and t >= st.max_time:
+            self._warn(f"stage {self.stage_index} ({st.type}) reached max_time = {st.max_time} s before its end condition")
+            self.statuses.append("timeout")
+            return True
+        if done:
+            self.statuses.append("done")
+        return done
+
+    def _warn(self, msg: str) -> None:
+        self.warnings.append(msg)
+        warnings.warn(msg, stacklevel=3)
+
+    def _leave(self, st) -> None:
+        sim = self.sim
+        self.stage_inertials.append(f"{st.type}:{self.stage_max_inertial:.3g}")
+        if self.stage_max_inertial > QUASI_STATIC_I:
+            self._warn(f"stage {self.stage_index} ({st.type}): inertial number up to {self.stage_max_inertial:.2g} > "
+                       f"{QUASI_STATIC_I:g}, not quasi-static (density scaling {self.sim_density_scaling():g})")
+        if st.type == "consolidate":
+            self.last_pressure = st.pressure
+            L, _ = self.loading.geometry(sim)
+            self.loading.ref_lengths = L.copy()
+            self.ref_volume = self.loading.volume(sim)
+            if not np.isfinite(self.initial_porosity):
+                self.initial_porosity = self.porosity()
+        elif st.type == "probe":
+            s1 = self.stresses()
+            L1, _ = self.loading.geometry(sim)
+            de = (self.stage_len0 - L1) / self.stage_len0
+            ds = s1 - self.stage_sigma0
+            a = math.radians(st.alpha_deg)
+            dsl, dsa = st.norm * math.cos(a) / math.sqrt(2.0), st.norm * math.sin(a)
+            w = float(rendulic_second_order_work([dsl], [dsa], [0.5 * (de[0] + de[1])], [de[2]])[0]) if st.norm > 0 else float("nan")
+            self.probe_results.append([st.alpha_deg, w, 0.5 * (de[0] + de[1]), de[2], 0.5 * (ds[0] + ds[1]), ds[2]])
+        elif st.type == "save":
+            self.save(st.file)
+
+    def sim_density_scaling(self) -> float:
+        return self.scenario.material.density_scaling
+
+    def save(self, path: str) -> Path:
+        """Write the exact state plus the container to ``path`` (.npz)."""
+        st = self.get_state()
+        st["lab.container"] = np.array(self.spec.container.kind)
+        st["lab.lo"] = self.spec.container.lo
+        st["lab.hi"] = self.spec.container.hi
+        st["lab.material"] = np.array(self.scenario.material.model_dump_json())
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(p, **{k: np.asarray(v) for k, v in st.items()})
+        return p
+
+    def advance(self, max_steps: int) -> int:
+        """Up to ``max_steps`` steps; end conditions are tested when the step count is a
+        multiple of ``integration.check_every``, so chunking does not change results."""
+        ce = self.scenario.integration.check_every
+        done = 0
+        while not self.finished:
+            st = self.stages[self.stage_index]
+            if not self._entered:
+                self._enter(st)
+                self._entered = True
+            if st.type == "save":
+                self._done(st)
+                self._leave(st)
+                self.stage_index += 1
+                self._entered = False
+                continue
+            n = min(max_steps - done, ce - self.sim.step % ce)
+            if n <= 0:
+                break
+            self.sim.threads = 1 if self.sim.particles.n < self.sim.parallel_threshold else self.threads
+            self.sim.run(n)
+            done += n
+            if self.sim.step % ce == 0 and self._done(st):
+                self._leave(st)
+                self.stage_index += 1
+                self._entered = False
+        return done
+
+    # ---------------------------------------------------------------- exact state
+    def get_state(self) -> dict[str, Any]:
+        st = self.sim.get_state()
+        lo = self.loading
+        st.update({
+            "lab.stage_index": int(self.stage_index), "lab.entered": int(self._entered),
+            "lab.stage_start_step": int(self.stage_start_step), "lab.stage_start_time": float(self.stage_start_time),
+            "lab.stage_sigma0": self.stage_sigma0.copy(), "lab.stage_len0": self.stage_len0.copy(),
+            "lab.prev_lengths": self.prev_lengths.copy(),
+            "lab.last_pressure": float(self.last_pressure), "lab.modes": lo.modes.copy(), "lab.values": lo.values.copy(),
+            "lab.ref_lengths": lo.ref_lengths.copy(), "lab.rate_max": float(lo.rate_max),
+            "lab.servo_periods": float(lo.servo_periods), "lab.last_rate": lo.last_rate.copy(),
+            "lab.ref_volume": float(self.ref_volume), "lab.initial_porosity": float(self.initial_porosity),
+            "lab.stage_max_inertial": float(self.stage_max_inertial),
+            "lab.statuses": "\n".join(self.statuses), "lab.stage_inertials": "\n".join(self.stage_inertials),
+            "lab.warnings": "\n".join(self.warnings),
+            "lab.probe_results": np.array(self.probe_results, float).reshape(-1, 6),
+            "engine.rows": np.array(self._rows, float).reshape(-1, len(_ROW_KEYS)),
+        })
+        return st
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        self.sim.set_state(state)
+        lo = self.loading
+        lo._cache_step = -1
+        self.stage_index = int(state["lab.stage_index"])
+        self._entered = bool(int(state["lab.entered"]))
+        self.stage_start_step = int(state["lab.stage_start_step"])
+        self.stage_start_time = float(state["lab.stage_start_time"])
+        self.stage_sigma0 = np.array(state["lab.stage_sigma0"], float)
+        self.stage_len0 = np.array(state["lab.stage_len0"], float)
+        self.prev_lengths = np.array(state["lab.prev_lengths"], float)
+        self.last_pressure = float(state["lab.last_pressure"])
+        lo.modes = np.array(state["lab.modes"], np.int64)
+        lo.values = np.array(state["lab.values"], float)
+        lo.ref_lengths = np.array(state["lab.ref_lengths"], float)
+        lo.rate_max = float(state["lab.rate_max"])
+        lo.servo_periods = float(state["lab.servo_periods"])
+        lo.last_rate = np.array(state["lab.last_rate"], float)
+        self.ref_volume = float(state["lab.ref_volume"])
+        self.initial_porosity = float(state["lab.initial_porosity"])
+        self.stage_max_inertial = float(state["lab.stage_max_inertial"])
+        self.statuses = [s for s in str(state["lab.statuses"]).split("\n") if s]
+        self.stage_inertials = [s for s in str(state["lab.stage_inertials"]).split("\n") if s]
+        self.warnings = [s for s in str(state["lab.warnings"]).split("\n") if s]
+        self.probe_results = [list(r) for r in np.asarray(state["lab.probe_results"], float).reshape(-1, 6)]
+        self._rows = [list(r) for r in np.asarray(state["engine.rows"], float).reshape(-1, len(_ROW_KEYS))]
+
+    # ---------------------------------------------------------------- results
+    def rows(self) -> dict[str, np.ndarray]:
+        a = np.array(self._rows, float).reshape(-1, len(_ROW_KEYS))
+        return {k: a[:, i] for i, k in enumerate(_ROW_KEYS)}
+
+    def shear_rows(self) -> dict[str, np.ndarray]:
+        """Rows of the triaxial/oedometer stages (the shear part of the test)."""
+        r = self.rows()
+        kinds = np.array([self.stages[int(i)].type if int(i) < len(self.stages) else "" for i in r["stage"]])
+        sel = np.isin(kinds, ("triaxial", "oedometer"))
+        return {k: v[sel] for k, v in r.items()}
+
+    def summary(self) -> dict[str, float | int | str]:
+        sim = self.sim
+        out: dict[str, Any] = {
+            "n_particles": int(sim.particles.n), "steps": int(sim.step), "time": float(sim.time), "dt": float(sim.dt),
+            "critical_dt": float(sim.critical_dt), "density_scaling": float(self.scenario.material.density_scaling),
+            "preparation": str(self.spec.report.get("method", "")),
+            "prepared_porosity": float(self.spec.report.get("porosity", float("nan"))),
+            "initial_porosity": float(self.initial_porosity), "final_porosity": self.porosity(),
+            "coordination_number": sim.coordination(), "unbalanced_force": self.unbalanced(),
+            "prepared_coordination": float(self.spec.report.get("coordination_number", float("nan"))),
+            "prepared_residual_stress_pa": float(self.spec.report.get("residual_stress_pa", float("nan"))),
+            "stage_status": ",".join(self.statuses), "stage_max_inertial_number": ",".join(self.stage_inertials),
+            "n_warnings": len(self.warnings), "warnings": " | ".join(self.warnings),
+        }
+        r = self.shear_rows()
+        if r["time"].size:
+            pk = peak(np.arange(r["sigma_z"].size, dtype=float), r["sigma_z"])
+            i = pk["index"]
+            out.update(peak_axial_stress_pa=float(r["sigma_z"][i]), axial_strain_at_peak=float(r["eps_z"][i]),
+                       eta_at_peak=float(r["eta"][i]), max_inertial_number=float(np.nanmax(r["inertial_number"])))
+            sl = 0.5 * (r["sigma_x"][i] + r["sigma_y"][i])
+            if np.isfinite(sl) and sl > 0:
+                ratio = r["sigma_z"][i] / sl
+                out["peak_friction_angle_deg"] = float(np.degrees(np.arcsin((ratio - 1) / (ratio + 1))))
+        if self.probe_results:
+            pr = np.array(self.probe_results)
+            out.update(probe_alpha_deg=float(pr[-1, 0]), second_order_work=float(pr[-1, 1]),
+                       probe_deps_lateral=float(pr[-1, 2]), probe_deps_axial=float(pr[-1, 3]),
+                       probe_dsigma_lateral=float(pr[-1, 4]), probe_dsigma_axial=float(pr[-1, 5]))
+            if pr.shape[0] > 1:
+                order = np.argsort(pr[:, 0])
+                cones = unstable_cones(pr[order, 0], pr[order, 1])
+                out["unstable_cones"] = ";".join(f"[{c['start']:.0f},{c['end']:.0f}]" for c in cones) or "none"
+        return out
+
+    def figures(self, run_dir: Path) -> list[Path]:
+        """stress_strain.png, volumetric_strain.png, kinetic_energy.png, q_p.png."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        run_dir = Path(run_dir)
+        r = self.rows()
+        sr = self.shear_rows()
+        name = self.scenario.run.name
+        specs = [
+            ("stress_strain", sr["eps_z"], [(sr["sigma_z"] / 1e3, "axial stress"), (sr["q"] / 1e3, "q = s_a - s_l")],
+             "axial strain [-]", "stress [kPa]", False),
+            ("volumetric_strain", sr["eps_z"], [(sr["eps_v"], "volumetric strain (compression +)")], "axial strain [-]",
+             "volumetric strain [-]", False),
+            ("kinetic_energy", r["time"], [(r["kinetic_energy"], "kinetic energy")], "time [s]", "kinetic energy [J]", True),
+            ("q_p", r["p"] / 1e3, [(r["q"] / 1e3, "stress path")], "p [kPa]", "q [kPa]", False),
+        ]
+        paths = []
+        for fname, x, ys, xl, yl, log in specs:
+            fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+            for y, lab in ys:
+                if log:
+                    m = y > 0
+                    ax.semilogy(x[m], y[m], "-", label=lab)
+                else:
+                    ax.plot(x, y, "-", label=lab)
+            ax.set_xlabel(xl)
+            ax.set_ylabel(yl)
+            ax.set_title(f"{name}: {fname.replace('_', ' ')}")
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=8)
+            fig.tight_layout()
+            path = run_dir / f"{fname}.png"
+            fig.savefig(path)
+            plt.close(fig)
+            paths.append(path)
+        return paths
