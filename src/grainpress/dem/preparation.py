@@ -459,7 +459,9 @@ def prepare_expansion(rng, radius: np.ndarray, container_kind: str, porosity: fl
     sim.insert(growth, before="search")
     sim.run(grow_steps)
     sim.remove("radius_growth")
-    _set_radii(sim, radius.astype(float).copy(), rho)
+    # the particles may have been reordered for locality during growth: their ids are the
+    # indices into the requested radii
+    _set_radii(sim, radius.astype(float)[sim.particles.id], rho)
     sim.rebuild()
     steps = _settle(sim, tol_unbalanced, max_settle_steps)
     spec = Specimen(sim, c, mat)

@@ -5,12 +5,15 @@ A step is ``for op in sim.operations: op(sim)``.  The default list, in order:
 ``search``
     rebuild the Verlet list if the previous step said so (and, every
     ``reorder_every`` rebuilds, sort the particles by cell for memory locality);
+*extra force operations*
+    (bonds, body forces ...) add to ``particles.force_ext``/``torque_ext``: insert them
+    with ``sim.insert(op, before="contacts")``.  They must come before ``contacts``:
+    on the single-thread path the contact kernel starts its per-particle sums from
+    ``force_ext``, so a force added after it would be lost there (and the 1- and
+    2-thread paths would then differ);
 ``contacts``
     the contact law on every pair of the list (positions ``x_n``, velocities
     ``v_{n-1/2}``): forces, torques, history, dissipation, Love-Weber sum;
-*extra force operations*
-    (bonds, body forces ...) add to ``particles.force_ext``/``torque_ext``: insert them
-    with ``sim.insert(op, before="walls")``;
 ``walls``
     controllers and prescribed motions set each wall's velocity (and the cell's
     velocity gradient) for this step; they may read the wall forces of the last step;

@@ -1,0 +1,91 @@
+"""The ``bonded`` scenario kind: validation, specimen, exact restart with bonds."""
+
+import numpy as np
+import pytest
+
+from grainpress.bonded import specimen as spm
+from grainpress.errors import ScenarioError
+from grainpress.scenario import scenario_from_dict
+
+
+def small(model, **bonds):
+    b = {"model": model, "sigma0": 2e3, "tau0": 2e3, "sigma_c": 2e5, "tau_c": 2e5, "omega": 0.6}
+    b.update(bonds)
+    return {"kind": "bonded", "run": {"seed": 3},
+            "specimen": {"n_micro": 80, "n_macro": 4, "porosity": 0.7, "grow_steps": 2000},
+            "bonds": b, "loading": {"strain_rate": 10.0, "final_strain": 0.3, "local_damping": 0.3}}
+
+
+def test_scenario_validation():
+    with pytest.raises(ScenarioError, match="bonds.omega"):
+        scenario_from_dict({"kind": "bonded", "bonds": {"omega": 1.0}})
+    with pytest.raises(ScenarioError, match="unknown key"):
+        scenario_from_dict({"kind": "bonded", "loading": {"rate": 1.0}})
+
+
+def test_coordination_numbers_hand():
+    # chain 0-1-2 plus a rattler 3-4 pair... : particles 0..5, bonds (0,1),(1,2),(2,0),(3,4)
+    pairs = np.array([[0, 1], [1, 2], [0, 2], [3, 4]])
+    std, mech = spm.coordination_numbers(pairs, 6)
+    assert std == pytest.approx(2 * 4 / 6)
+    # N0 = 1 (particle 5), N1 = 2 (3 and 4): (2*4 - 2) / (6 - 1 - 2) = 2
+    assert mech == pytest.approx(2.0)
+
+
+def test_macro_count_for_pack_porosity_matches_table_ii():
+    """Table II: N_p = 16492, n = 0.7, 2244 macro-voids of 2.5 mm -> packing porosity 0.366."""
+    nm = spm.macro_count_for_pack_porosity(16492, 0.7, 2.5e-3, 0.366)
+    assert abs(nm - 2244) / 2244 < 0.01
+
+
+@pytest.mark.parametrize("model", ["spb", "dpb"])
+def test_exact_restart_with_bonds(model):
+    sc = scenario_from_dict(small(model))
+    a = sc.build()
+    assert a.bonds.n > 50
+    assert a.specimen.porosity == pytest.approx(0.7, abs=1e-9)
+    a.advance(2500)
+    st = a.get_state()
+    a.advance(1500)
+    a.advance(1500)
+    ref = a.snapshot()
+    b = scenario_from_dict(small(model)).build()
+    b.set_state(st)
+    b.advance(3000)
+    snap = b.snapshot()
+    assert np.array_equal(ref["particles"]["position"], snap["particles"]["position"])
+    assert np.array_equal(ref["bonds"]["damage"], snap["bonds"]["damage"])
+    assert np.array_equal(ref["bonds"]["state"], snap["bonds"]["state"])
+    assert np.array_equal(ref["bonds"]["force"], snap["bonds"]["force"])
+    row = b.record()
+    assert set(row) >= {"top_stress", "bottom_stress", "radial_stress", "kinetic_energy", "intact_bonds", "damaged_bonds", "broken_bonds"}
+    # the weak bonds break within the compared window, so the restart covers breakage
+    assert row["broken_bonds"] > 0 and ref["bonds"]["state"].max() == 2
+    assert set(b.summary()) >= {"n_bonds", "peak_axial_stress_pa", "broken_bonds", "E_oed_pa", "coordination_mechanical"}
+    bd = b.bands(n_layers=5)
+    if row["broken_bonds"] >= 10:
+        assert bd["broken_histogram"].sum() == row["broken_bonds"]  # breakage points lie inside the specimen
+
+
+def test_table_ii_scenario_files_validate():
+    from pathlib import Path
+
+    from grainpress.scenario import load_scenario
+
+    files = sorted((Path(__file__).parents[2] / "scenarios" / "bonded").glob("*.toml"))
+    assert len(files) == 30  # 15 tests of Table II, full size and down-scaled
+    for f in files:
+        sc = load_scenario(str(f))
+        assert sc.kind == "bonded"
+
+
+def test_runner_writes_bonds_for_paraview(tmp_path):
+    from grainpress.runner import run
+
+    d = small("dpb")
+    d["loading"]["final_strain"] = 0.001
+    d["run"]["output"] = {"record_every": 500, "snapshot_every": 500}
+    res = run(d, tmp_path / "r", force=True, progress=False)
+    assert res.status == "complete"
+    assert any(p.name.startswith("bonds_") and p.suffix == ".vtu" for p in (tmp_path / "r" / "vtk").iterdir())
+    assert (tmp_path / "r" / "stress_strain.png").exists()
