@@ -1,6 +1,6 @@
 """The ``dem`` scenario model and DemEngine (the Engine contract)."""
 
-from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,9 +18,9 @@ def _small(**over):
     return scenario_from_dict(d)
 
 
-def test_default_scenario_is_a_dem_deposition():
-    text = resources.files("grainpress").joinpath("data/default.toml").read_text()
-    sc = parse_scenario(text, "default.toml")
+def test_deposition_example_is_a_dem_deposition():
+    path = Path(__file__).resolve().parents[2] / "scenarios" / "dem" / "deposition.toml"
+    sc = parse_scenario(path.read_text(), path.name)
     assert sc.kind == "dem" and sc.particles.count == 2000 and sc.integration.gravity[2] < 0
     eng = sc.build()
     assert isinstance(eng, Engine)
