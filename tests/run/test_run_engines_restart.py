@@ -20,7 +20,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def _example(kind):
-    for path in sorted((ROOT / "scenarios" / kind).glob("*.toml")):
+    # down-scaled examples first: a full-size study scenario can take hours
+    paths = sorted((ROOT / "scenarios" / kind).glob("*.toml"), key=lambda p: ("small" not in p.stem, p.name))
+    for path in paths:
         data = tomllib.loads(path.read_text())
         if data.get("kind") == kind:
             return data
