@@ -257,7 +257,7 @@ def test_appendix_two_particle_table_iii():
     du = 1e-8
     sim.particles.velocity[1, 0] = -du / sim.dt
     A = math.pi * R**2
-    onset = None
+    onset, last = None, 0.0
     for k in range(3000):
         sim.run(1)
         if b.damage[0] > 0 and onset is None:

@@ -61,13 +61,9 @@ def test_validate_only_and_default_run_dir(tmp_path, toy_kind, monkeypatch, caps
 
 
 def test_default_scenario(tmp_path, monkeypatch, capsys):
-    """``grainpress run`` without FILE uses the embedded default (written by the DEM engine)."""
-    try:
-        cli.default_scenario_text()
-    except Exception as exc:
-        assert cli.main(["run", "--validate-only"]) == 2
-        assert "default scenario" in capsys.readouterr().err
-        pytest.skip(f"no embedded default scenario yet: {exc}")
+    """``grainpress run`` without FILE uses the embedded default (the short triaxial test)."""
+    text, source = cli.default_scenario_text()
+    assert 'kind = "lab"' in text and "embedded" in source
     assert cli.main(["run", "--validate-only"]) == 0
 
 

@@ -140,12 +140,8 @@ def test_sweep_survives_a_killed_worker(tmp_path, toy_kind):
 
 
 def test_demonstration_campaign_plans():
-    """The campaign of docs/running.md validates and plans 6 runs (it needs the layer kind)."""
-    from grainpress.scenario import KINDS
-
+    """The campaign of docs/running.md validates and plans 6 runs."""
     path = Path(__file__).resolve().parents[2] / "scenarios" / "campaigns" / "demo_layer_drop.toml"
-    if "layer" not in KINDS:
-        pytest.skip("the loose-layer kind is not registered")
     plans = plan_runs(load_campaign(path))
     assert len(plans) == 6
     assert {(p["parameters"]["drop.velocity"], p["parameters"]["layer.height"]) for p in plans} == {

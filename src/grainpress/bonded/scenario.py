@@ -42,7 +42,7 @@ import numba
 import numpy as np
 from pydantic import Field
 
-from ..dem.bonds import BondOperation, BondParams, bonded_simulation
+from ..dem.bonds import BondParams, bonded_simulation
 from ..dem.state import Material, Particles
 from ..dem.walls import CylinderWall, PlaneWall
 from ..errors import ScenarioError

@@ -45,8 +45,8 @@ from ..errors import ScenarioError, SimulationError
 from . import integrator as _it
 from . import laws as _laws
 from . import neighbors as _nb
-from .state import FREE, Material, MaterialTable, Particles
-from .walls import CylinderWall, PeriodicCell, PlaneWall
+from .state import Material, MaterialTable, Particles
+from .walls import PeriodicCell
 
 ENERGY_KEYS = (
     "kinetic_translational", "kinetic_rotational", "elastic_normal", "elastic_tangential",
