@@ -27,17 +27,38 @@ def _fingerprint(sim):
 
 
 def test_one_and_two_threads_bitwise_identical():
-    """The one-thread scatter path and the two-thread compute-then-gather path (small
-    chunks, so that several chunks run in parallel) give the same bits."""
-    a = _box_sim()
+    """One thread and two threads (small chunks, four contact domains, so that several
+    chunks and domains run in parallel) give the same bits."""
+    a = _box_sim(domains=4)
     a.threads = 1
     a.run(3000)
-    b = _box_sim()
+    b = _box_sim(domains=4)
     b.threads = 2
     b.run(3000)
     assert a.energy()["dissipated_friction"] > 0 and a.rebuilds > 2
     for x, y in zip(_fingerprint(a), _fingerprint(b)):
         assert np.array_equal(x, y)
+
+
+def test_contact_domains_only_regroup_the_sums():
+    """The number of contact domains changes only the grouping of each particle's force
+    sum: one step from the same state agrees to round-off (relative 1e-12 of the largest
+    force: a few ulps of a sum of ~10 terms), and a bad count is refused by name."""
+    sims = [_box_sim(domains=d) for d in (1, 2, 5)]
+    sims[0].run(3000)  # a state with contacts, then one step of each from it
+    ref = sims[0].get_state()
+    assert sims[0].n_contacts > 20
+    forces = []
+    for s in sims:
+        s.set_state(ref)
+        s.run(1)
+        forces.append(s.particles.force.copy())
+    scale = np.abs(forces[0]).max()
+    assert scale > 0
+    for f in forces[1:]:
+        assert np.abs(f - forces[0]).max() <= 1e-12 * scale
+    with pytest.raises(ScenarioError, match="domains"):
+        _box_sim(domains=0)
 
 
 def test_run_to_run_identical():

@@ -3,11 +3,9 @@
 One pass over the particles, in fixed chunks (the chunk sums are reduced in chunk order,
 so the result does not depend on the number of threads).  For particle i at step n:
 
-1. ``F = F_ext + sum over its touching pairs (-F_a as second particle, then +F_a as
-   first, each in pair order: the order of the one-thread scatter path of
-   :func:`grainpress.dem.laws.contact_forces`, which hands in ``facc``/``tacc`` already
-   summed when ``scattered``) + wall forces``, ``T`` likewise (``T += (r_i - delta/2) n x
-   F_t``);
+1. ``F = F_ext + contact forces + wall forces``: the contact sums come from the domains
+   of :func:`grainpress.dem.laws.contact_forces` (their rows of ``facc``/``tacc``), added
+   in domain order; ``T`` likewise;
 2. ``F += m g``;
 3. Cundall's local non-viscous damping (Cundall 1987; PFC3D, YADE NewtonIntegrator),
    per component of force and torque: ``F_k -= delta_loc |F_k| sign(v_k)`` with ``v`` the
@@ -77,7 +75,7 @@ def _kick(v_old, f, inv_m, m, dt, dl):
 def advance_particles(
     pos, vel, angvel, vest, west, radius, mass, inertia, flags, material, kn_body, ks_body,
     force, torque, force_ext, torque_ext,
-    out, row_start, tr_start, tr_index, scattered, facc, tacc,
+    facc, tacc, dom_rows,
     wtype, wpoint, wnormal, wradius, wvel, wrvel, wkn, wks, wkmode, wmu, wbn, wbs, westar, wgstar, whist,
     law, gravity, local_damping, dt, vel_grad, origin, ref_pos, ref_scale,
     chunk, partial, acc, wall_force, info,
@@ -89,6 +87,7 @@ def advance_particles(
     largest particle-wall overlap / radius, [3] its particle."""
     n = pos.shape[0]
     nw = wtype.shape[0]
+    nd = dom_rows.shape[0]
     nch = (n + chunk - 1) // chunk
     gx = gravity[0]
     gy = gravity[1]
@@ -114,40 +113,23 @@ def advance_particles(
                 partial[c, _NP + 3 * w + q] = 0.0
         for i in range(lo, hi):
             ri = radius[i]
-            if scattered:
-                F0 = facc[i, 0]
-                F1 = facc[i, 1]
-                F2 = facc[i, 2]
-                T0 = tacc[i, 0]
-                T1 = tacc[i, 1]
-                T2 = tacc[i, 2]
-            else:
-                # same order as the scatter path: pairs where i is second, then first
-                F0 = force_ext[i, 0]
-                F1 = force_ext[i, 1]
-                F2 = force_ext[i, 2]
-                T0 = torque_ext[i, 0]
-                T1 = torque_ext[i, 1]
-                T2 = torque_ext[i, 2]
-                for q in range(tr_start[i], tr_start[i + 1]):
-                    k = tr_index[q]
-                    if out[k, 6] > 0.0:
-                        lb = ri - out[k, 6]
-                        F0 -= out[k, 0]
-                        F1 -= out[k, 1]
-                        F2 -= out[k, 2]
-                        T0 += lb * out[k, 3]
-                        T1 += lb * out[k, 4]
-                        T2 += lb * out[k, 5]
-                for k in range(row_start[i], row_start[i + 1]):
-                    if out[k, 6] > 0.0:
-                        la = ri - out[k, 6]
-                        F0 += out[k, 0]
-                        F1 += out[k, 1]
-                        F2 += out[k, 2]
-                        T0 += la * out[k, 3]
-                        T1 += la * out[k, 4]
-                        T2 += la * out[k, 5]
+            # external forces, then the contact domains' sums in domain order (see
+            # grainpress.dem.laws.contact_forces)
+            F0 = force_ext[i, 0]
+            F1 = force_ext[i, 1]
+            F2 = force_ext[i, 2]
+            T0 = torque_ext[i, 0]
+            T1 = torque_ext[i, 1]
+            T2 = torque_ext[i, 2]
+            for d in range(nd):
+                if dom_rows[d, 0] <= i < dom_rows[d, 1]:
+                    r = dom_rows[d, 2] + i - dom_rows[d, 0]
+                    F0 += facc[r, 0]
+                    F1 += facc[r, 1]
+                    F2 += facc[r, 2]
+                    T0 += tacc[r, 0]
+                    T1 += tacc[r, 1]
+                    T2 += tacc[r, 2]
             mi = mass[i]
             # walls
             for w in range(nw):

@@ -71,29 +71,26 @@ def series(k1, k2):
     return 1.0 / (1.0 / np.asarray(k1, float) + 1.0 / np.asarray(k2, float))
 
 
-@njit(cache=True, error_model="numpy")
-def _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab, betas_tab,
-           estar_tab, gstar_tab, law, per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, dt, hist, out, partial,
-           scatter, facc, tacc, skip):
-    """Pairs lo..hi-1: forces stored in ``out`` or (``scatter``) added into facc/tacc.
-    Pairs with ``skip[k]`` set (bonded pairs whose contact bond replaces the law, see
-    :mod:`grainpress.dem.bonds`) are treated as not touching; an empty ``skip`` skips none."""
-    s_fric = 0.0
-    s_visc = 0.0
-    s_cell = 0.0
-    s_en = 0.0
-    s_et = 0.0
-    s_cnt = 0.0
-    sxx = 0.0
-    syy = 0.0
-    szz = 0.0
-    syz = 0.0
-    sxz = 0.0
-    sxy = 0.0
-    w_ratio = -1.0
-    w_idx = -1
-    store = not scatter
+# scratch block of the pair kernel: field f of compacted pair q at blk[f * _BLK + q] (a flat
+# array with constant offsets, so that the compiler can prove the fields disjoint and vectorise)
+_BLK = 64  # pairs per block: the block (_NF x _BLK doubles, 30 KiB) stays in L1
+_D, _DIST2, _RA, _RB, _DV, _WA, _WB, _KN, _KT, _MU, _H, _CN, _CS, _DVE, _WEA, _WEB = (
+    0, 3, 4, 5, 6, 9, 12, 15, 16, 17, 18, 21, 22, 23, 26, 29)
+_F, _C, _HALF, _SLIP, _HNEW, _TA, _TB = 32, 35, 38, 39, 40, 43, 46
+_SUMS = 49  # fields summed over the pairs, in the order of the chunk's partial sums
+_DFRIC, _DVISC, _SCELL, _EN, _ET, _STRESS = 49, 50, 51, 52, 53, 54  # _STRESS: xx yy zz yz xz xy
+_NF = 60
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _block_gather(lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab,
+                  betas_tab, estar_tab, gstar_tab, hertz, damped, per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2,
+                  hist, out, store, skip, blk, idx):
+    """Phase 1 (scalar, indexed loads): the touching pairs of lo..hi-1, compacted into the
+    columns of ``blk`` (pair index in ``idx``); the others get zero history (and zero
+    ``out`` rows).  Returns their number."""
     nskip = skip.shape[0]
+    cnt = 0
     for k in range(lo, hi):
         a = pairs[k, 0]
         b = pairs[k, 1]
@@ -119,199 +116,277 @@ def _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_body
         rb = radius[b]
         rsum = ra + rb
         dist2 = d0 * d0 + d1 * d1 + d2 * d2
-        if dist2 >= rsum * rsum or (nskip > 0 and skip[k] != 0):
-            hist[k, 0] = 0.0
-            hist[k, 1] = 0.0
-            hist[k, 2] = 0.0
-            if store:
-                for q in range(8):
-                    out[k, q] = 0.0
-            continue
-        dist = np.sqrt(dist2)
+        # branch-free compaction: every pair is written to slot cnt, which advances only
+        # for a touching one; the history (and ``out``) of the block is cleared after
+        # the loop and phase 3 writes it back for the touching pairs
+        touch = dist2 < rsum * rsum and not (nskip > 0 and skip[k] != 0)
+        q = cnt
+        idx[q] = k
+        blk[_D * _BLK + q] = d0
+        blk[(_D + 1) * _BLK + q] = d1
+        blk[(_D + 2) * _BLK + q] = d2
+        blk[_DIST2 * _BLK + q] = dist2
+        blk[_RA * _BLK + q] = ra
+        blk[_RB * _BLK + q] = rb
+        blk[_DV * _BLK + q] = vel[b, 0] - vel[a, 0] + g0 * d0
+        blk[(_DV + 1) * _BLK + q] = vel[b, 1] - vel[a, 1] + g1 * d1
+        blk[(_DV + 2) * _BLK + q] = vel[b, 2] - vel[a, 2] + g2 * d2
+        for x in range(3):
+            blk[(_WA + x) * _BLK + q] = angvel[a, x]
+            blk[(_WB + x) * _BLK + q] = angvel[b, x]
+            blk[(_H + x) * _BLK + q] = hist[k, x]
+        ia = material[a]
+        ib = material[b]
+        blk[_MU * _BLK + q] = mu_tab[ia, ib]
+        if hertz:
+            blk[_KN * _BLK + q] = 2.0 * estar_tab[ia, ib]
+            blk[_KT * _BLK + q] = 8.0 * gstar_tab[ia, ib]
+        else:
+            ka = kn_body[a]
+            kb = kn_body[b]
+            blk[_KN * _BLK + q] = ka * kb / (ka + kb)
+            ka = ks_body[a]
+            kb = ks_body[b]
+            blk[_KT * _BLK + q] = ka * kb / (ka + kb)
+        if damped:
+            bn = betan_tab[ia, ib]
+            bs = betas_tab[ia, ib]
+            ma = mass[a]
+            mb = mass[b]
+            sm = np.sqrt(ma * mb / (ma + mb))
+            blk[_CN * _BLK + q] = 2.0 * bn * sm
+            blk[_CS * _BLK + q] = 2.0 * bs * sm
+            blk[_DVE * _BLK + q] = vest[b, 0] - vest[a, 0] + g0 * d0
+            blk[(_DVE + 1) * _BLK + q] = vest[b, 1] - vest[a, 1] + g1 * d1
+            blk[(_DVE + 2) * _BLK + q] = vest[b, 2] - vest[a, 2] + g2 * d2
+            for x in range(3):
+                blk[(_WEA + x) * _BLK + q] = west[a, x]
+                blk[(_WEB + x) * _BLK + q] = west[b, x]
+        cnt += 1 if touch else 0
+    hist[lo:hi] = 0.0
+    if store:
+        out[lo:hi] = 0.0
+    return cnt
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _block_law(cnt, blk, hertz, damped, dt, g0, g1, g2):
+    """Phase 2 (no indexed access, branch-free: the compiler vectorises it): the contact
+    law of the module docstring on the ``cnt`` compacted pairs of ``blk``."""
+    cf = 2.0 / 3.0 if hertz else 1.0
+    ce = 0.4 if hertz else 0.5
+    for q in range(cnt):
+        d0 = blk[_D * _BLK + q]
+        d1 = blk[(_D + 1) * _BLK + q]
+        d2 = blk[(_D + 2) * _BLK + q]
+        dist = np.sqrt(blk[_DIST2 * _BLK + q])
         inv = 1.0 / dist
         n0 = d0 * inv
         n1 = d1 * inv
         n2 = d2 * inv
-        delta = rsum - dist
+        ra = blk[_RA * _BLK + q]
+        rb = blk[_RB * _BLK + q]
+        delta = ra + rb - dist
         la = ra - 0.5 * delta
         lb = rb - 0.5 * delta
-        # relative velocity of b w.r.t. a at the contact point
-        wa0 = angvel[a, 0]
-        wa1 = angvel[a, 1]
-        wa2 = angvel[a, 2]
-        wb0 = angvel[b, 0]
-        wb1 = angvel[b, 1]
-        wb2 = angvel[b, 2]
-        # w x n
+        wa0 = blk[_WA * _BLK + q]
+        wa1 = blk[(_WA + 1) * _BLK + q]
+        wa2 = blk[(_WA + 2) * _BLK + q]
+        wb0 = blk[_WB * _BLK + q]
+        wb1 = blk[(_WB + 1) * _BLK + q]
+        wb2 = blk[(_WB + 2) * _BLK + q]
         s0 = la * wa0 + lb * wb0
         s1 = la * wa1 + lb * wb1
         s2 = la * wa2 + lb * wb2
-        v0 = vel[b, 0] - vel[a, 0] - (s1 * n2 - s2 * n1) + g0 * d0
-        v1 = vel[b, 1] - vel[a, 1] - (s2 * n0 - s0 * n2) + g1 * d1
-        v2 = vel[b, 2] - vel[a, 2] - (s0 * n1 - s1 * n0) + g2 * d2
+        v0 = blk[_DV * _BLK + q] - (s1 * n2 - s2 * n1)
+        v1 = blk[(_DV + 1) * _BLK + q] - (s2 * n0 - s0 * n2)
+        v2 = blk[(_DV + 2) * _BLK + q] - (s0 * n1 - s1 * n0)
         vn = v0 * n0 + v1 * n1 + v2 * n2
         vt0 = v0 - vn * n0
         vt1 = v1 - vn * n1
         vt2 = v2 - vn * n2
-        ia = material[a]
-        ib = material[b]
-        mu = mu_tab[ia, ib]
-        if law == LINEAR:
-            ka = kn_body[a]
-            kb = kn_body[b]
-            kn = ka * kb / (ka + kb)
-            ka = ks_body[a]
-            kb = ks_body[b]
-            kt = ka * kb / (ka + kb)
-            fn_el = kn * delta
-            e_n = 0.5 * fn_el * delta
-        else:
-            rstar = ra * rb / rsum
-            root = np.sqrt(rstar * delta)
-            kn = 2.0 * estar_tab[ia, ib] * root
-            kt = 8.0 * gstar_tab[ia, ib] * root
-            fn_el = (2.0 / 3.0) * kn * delta
-            e_n = 0.4 * fn_el * delta
-        bn = betan_tab[ia, ib]
-        bs = betas_tab[ia, ib]
-        mstar = 0.0
-        if bn > 0.0 or bs > 0.0:
-            ma = mass[a]
-            mb = mass[b]
-            mstar = ma * mb / (ma + mb)
-        # damping acts on the predicted on-step relative velocity (vest, west)
+        root = np.sqrt(ra * rb / (ra + rb) * delta) if hertz else 1.0
+        kn = blk[_KN * _BLK + q] * root
+        kt = blk[_KT * _BLK + q] * root
+        fn_el = cf * kn * delta
+        e_n = ce * fn_el * delta
         vne = vn
         vte0 = vt0
         vte1 = vt1
         vte2 = vt2
-        if mstar > 0.0:
-            s0 = la * west[a, 0] + lb * west[b, 0]
-            s1 = la * west[a, 1] + lb * west[b, 1]
-            s2 = la * west[a, 2] + lb * west[b, 2]
-            e0 = vest[b, 0] - vest[a, 0] - (s1 * n2 - s2 * n1) + g0 * d0
-            e1 = vest[b, 1] - vest[a, 1] - (s2 * n0 - s0 * n2) + g1 * d1
-            e2 = vest[b, 2] - vest[a, 2] - (s0 * n1 - s1 * n0) + g2 * d2
+        cn = 0.0
+        if damped:
+            s0 = la * blk[_WEA * _BLK + q] + lb * blk[_WEB * _BLK + q]
+            s1 = la * blk[(_WEA + 1) * _BLK + q] + lb * blk[(_WEB + 1) * _BLK + q]
+            s2 = la * blk[(_WEA + 2) * _BLK + q] + lb * blk[(_WEB + 2) * _BLK + q]
+            e0 = blk[_DVE * _BLK + q] - (s1 * n2 - s2 * n1)
+            e1 = blk[(_DVE + 1) * _BLK + q] - (s2 * n0 - s0 * n2)
+            e2 = blk[(_DVE + 2) * _BLK + q] - (s0 * n1 - s1 * n0)
             vne = e0 * n0 + e1 * n1 + e2 * n2
             vte0 = e0 - vne * n0
             vte1 = e1 - vne * n1
             vte2 = e2 - vne * n2
-        cn = 2.0 * bn * np.sqrt(mstar * kn) if bn > 0.0 else 0.0
+            cn = blk[_CN * _BLK + q] * np.sqrt(kn)
         fn = fn_el - cn * vne
-        # carry the tangential history along with the contact
-        d_fric = 0.0
-        f0 = hist[k, 0]
-        f1 = hist[k, 1]
-        f2 = hist[k, 2]
+        # carry the history along: project on the new tangent plane keeping its length,
+        # then turn it by the mean spin about the normal
+        f0 = blk[_H * _BLK + q]
+        f1 = blk[(_H + 1) * _BLK + q]
+        f2 = blk[(_H + 2) * _BLK + q]
         old2 = f0 * f0 + f1 * f1 + f2 * f2
-        if old2 > 0.0:
-            fdn = f0 * n0 + f1 * n1 + f2 * n2
-            f0 -= fdn * n0
-            f1 -= fdn * n1
-            f2 -= fdn * n2
-            # keep the length: sc = sqrt(old2/new2) = (1 - x)^(-1/2), x = (f.n)^2/|f|^2
-            # (f was tangent to the old normal); the series is exact to round-off for
-            # the tiny x of one step and saves a square root on the critical path
-            x = fdn * fdn / old2
-            if x < 1e-4:
-                sc = 1.0 + x * (0.5 + x * (0.375 + x * 0.3125))
-            else:
-                new2 = f0 * f0 + f1 * f1 + f2 * f2
-                sc = np.sqrt(old2 / new2) if new2 > 0.0 else 1.0
-            f0 *= sc
-            f1 *= sc
-            f2 *= sc
-            tw = 0.5 * dt * ((wa0 + wb0) * n0 + (wa1 + wb1) * n1 + (wa2 + wb2) * n2)
-            c0 = n1 * f2 - n2 * f1
-            c1 = n2 * f0 - n0 * f2
-            c2 = n0 * f1 - n1 * f0
-            f0 += tw * c0
-            f1 += tw * c1
-            f2 += tw * c2
-        f0 += kt * vt0 * dt
-        f1 += kt * vt1 * dt
-        f2 += kt * vt2 * dt
+        fdn = f0 * n0 + f1 * n1 + f2 * n2
+        f0 -= fdn * n0
+        f1 -= fdn * n1
+        f2 -= fdn * n2
+        new2 = f0 * f0 + f1 * f1 + f2 * f2
+        sc = np.sqrt(old2 / new2) if new2 > 0.0 else 1.0
+        tw = 0.5 * dt * ((wa0 + wb0) * n0 + (wa1 + wb1) * n1 + (wa2 + wb2) * n2)
+        c0 = n1 * f2 - n2 * f1
+        c1 = n2 * f0 - n0 * f2
+        c2 = n0 * f1 - n1 * f0
+        f0 = sc * f0 + tw * c0 + kt * vt0 * dt
+        f1 = sc * f1 + tw * c1 + kt * vt1 * dt
+        f2 = sc * f2 + tw * c2 + kt * vt2 * dt
         ft2 = f0 * f0 + f1 * f1 + f2 * f2
-        limit = mu * fn_el
-        # Coulomb slider, written with selects rather than branches (slip or stick
-        # varies from pair to pair: a branch would be mispredicted often)
+        limit = blk[_MU * _BLK + q] * fn_el
         ftrial = np.sqrt(ft2)
         sliding = ftrial > limit
-        sc = limit / ftrial if sliding else 1.0
-        f0 *= sc
-        f1 *= sc
-        f2 *= sc
-        d_fric = (ftrial - limit) * limit / kt if sliding else 0.0
-        e_t = 0.5 * (limit * limit if sliding else ft2) / kt
-        slip = 1.0 if sliding else 0.0
+        scl = limit / ftrial if sliding else 1.0
+        f0 *= scl
+        f1 *= scl
+        f2 *= scl
+        ikt = 1.0 / kt
+        d_fric = (ftrial - limit) * limit * ikt if sliding else 0.0
+        e_t = 0.5 * (limit * limit if sliding else ft2) * ikt
         cs = 0.0
-        if bs > 0.0:
-            cs = 2.0 * bs * np.sqrt(mstar * kt) if not sliding else 0.0
+        if damped:
+            cs = blk[_CS * _BLK + q] * np.sqrt(kt) if not sliding else 0.0
         t0 = f0 + cs * vte0
         t1 = f1 + cs * vte1
         t2 = f2 + cs * vte2
-        d_visc = (cn * vne * vne + cs * (vte0 * vte0 + vte1 * vte1 + vte2 * vte2)) * dt
-        hist[k, 0] = f0
-        hist[k, 1] = f1
-        hist[k, 2] = f2
-        F0 = -fn * n0 + t0
-        F1 = -fn * n1 + t1
-        F2 = -fn * n2 + t2
+        blk[_HNEW * _BLK + q] = f0
+        blk[(_HNEW + 1) * _BLK + q] = f1
+        blk[(_HNEW + 2) * _BLK + q] = f2
+        blk[_F * _BLK + q] = -fn * n0 + t0
+        blk[(_F + 1) * _BLK + q] = -fn * n1 + t1
+        blk[(_F + 2) * _BLK + q] = -fn * n2 + t2
         c0 = n1 * t2 - n2 * t1
         c1 = n2 * t0 - n0 * t2
         c2 = n0 * t1 - n1 * t0
-        h = 0.5 * delta
-        if store:
-            out[k, 0] = F0
-            out[k, 1] = F1
-            out[k, 2] = F2
-            out[k, 3] = c0
-            out[k, 4] = c1
-            out[k, 5] = c2
-            out[k, 6] = h
-            out[k, 7] = slip
-        if scatter:
-            facc[a, 0] += F0
-            facc[a, 1] += F1
-            facc[a, 2] += F2
-            facc[b, 0] -= F0
-            facc[b, 1] -= F1
-            facc[b, 2] -= F2
-            la = radius[a] - h
-            lb = radius[b] - h
-            tacc[a, 0] += la * c0
-            tacc[a, 1] += la * c1
-            tacc[a, 2] += la * c2
-            tacc[b, 0] += lb * c0
-            tacc[b, 1] += lb * c1
-            tacc[b, 2] += lb * c2
-        s_fric += d_fric
-        s_visc += d_visc
-        s_en += e_n
-        s_et += e_t
-        s_cnt += 1.0
-        sxx -= F0 * d0
-        syy -= F1 * d1
-        szz -= F2 * d2
-        syz -= 0.5 * (F1 * d2 + F2 * d1)
-        sxz -= 0.5 * (F0 * d2 + F2 * d0)
-        sxy -= 0.5 * (F0 * d1 + F1 * d0)
-        s_cell += (F0 * g0 * d0 + F1 * g1 * d1 + F2 * g2 * d2) * dt
-        rmin = min(radius[a], radius[b])
-        if 2.0 * h > w_ratio * rmin:
-            w_ratio = 2.0 * h / rmin
-            w_idx = k
-    partial[c, 0] = s_fric
-    partial[c, 1] = s_visc
-    partial[c, 2] = s_cell
-    partial[c, 3] = s_en
-    partial[c, 4] = s_et
-    partial[c, 5] = s_cnt
-    partial[c, 6] = sxx
-    partial[c, 7] = syy
-    partial[c, 8] = szz
-    partial[c, 9] = syz
-    partial[c, 10] = sxz
-    partial[c, 11] = sxy
+        blk[_C * _BLK + q] = c0
+        blk[(_C + 1) * _BLK + q] = c1
+        blk[(_C + 2) * _BLK + q] = c2
+        blk[_HALF * _BLK + q] = 0.5 * delta
+        # torque contributions as plain products (the particle gather of the parallel
+        # path forms the same products, so both paths round alike)
+        blk[_TA * _BLK + q] = la * c0
+        blk[(_TA + 1) * _BLK + q] = la * c1
+        blk[(_TA + 2) * _BLK + q] = la * c2
+        blk[_TB * _BLK + q] = lb * c0
+        blk[(_TB + 1) * _BLK + q] = lb * c1
+        blk[(_TB + 2) * _BLK + q] = lb * c2
+        blk[_SLIP * _BLK + q] = 1.0 if sliding else 0.0
+        blk[_EN * _BLK + q] = e_n
+        blk[_ET * _BLK + q] = e_t
+        blk[_DFRIC * _BLK + q] = d_fric
+        blk[_DVISC * _BLK + q] = (cn * vne * vne + cs * (vte0 * vte0 + vte1 * vte1 + vte2 * vte2)) * dt
+        F0 = blk[_F * _BLK + q]
+        F1 = blk[(_F + 1) * _BLK + q]
+        F2 = blk[(_F + 2) * _BLK + q]
+        blk[_SCELL * _BLK + q] = (F0 * g0 * d0 + F1 * g1 * d1 + F2 * g2 * d2) * dt
+        blk[_STRESS * _BLK + q] = -F0 * d0
+        blk[(_STRESS + 1) * _BLK + q] = -F1 * d1
+        blk[(_STRESS + 2) * _BLK + q] = -F2 * d2
+        blk[(_STRESS + 3) * _BLK + q] = -0.5 * (F1 * d2 + F2 * d1)
+        blk[(_STRESS + 4) * _BLK + q] = -0.5 * (F0 * d2 + F2 * d0)
+        blk[(_STRESS + 5) * _BLK + q] = -0.5 * (F0 * d1 + F1 * d0)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"reassoc", "contract"})
+def _block_sums(cnt, blk, sums):
+    """Add the per-pair fields ``_SUMS..`` of the ``cnt`` pairs of ``blk`` into ``sums``
+    (reassociation lets the compiler vectorise the sums; the order is fixed by the
+    block, so the result does not depend on the number of threads)."""
+    for f in range(_NF - _SUMS):
+        s = 0.0
+        base = (_SUMS + f) * _BLK
+        for q in range(cnt):
+            s += blk[base + q]
+        sums[f] += s
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab, betas_tab,
+           estar_tab, gstar_tab, law, per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, dt, hist, out, partial,
+           scatter, facc, tacc, row0, skip):
+    """Pairs lo..hi-1 in blocks of ``_BLK``: gather the touching pairs (phase 1), apply the
+    law (phase 2, vectorised), then in pair order store the history and the forces in
+    ``out`` or (``scatter``) add them into facc/tacc, and sum energies, the Love-Weber
+    stress and the worst overlap (phase 3).  Pairs with ``skip[k]`` set (bonded pairs
+    whose contact bond replaces the law, see :mod:`grainpress.dem.bonds`) are treated as
+    not touching; an empty ``skip`` skips none."""
+    hertz = law == HERTZ
+    damped = False
+    for i in range(betan_tab.shape[0]):
+        for j in range(betan_tab.shape[1]):
+            if betan_tab[i, j] > 0.0 or betas_tab[i, j] > 0.0:
+                damped = True
+    store = not scatter
+    blk = np.zeros(_NF * _BLK)
+    idx = np.empty(_BLK, dtype=np.int64)
+    sums = np.zeros(_NF - _SUMS)
+    n_touch = 0
+    w_ratio = -1.0
+    w_idx = -1
+    for blo in range(lo, hi, _BLK):
+        cnt = _block_gather(blo, min(hi, blo + _BLK), pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body,
+                            material, mu_tab, betan_tab, betas_tab, estar_tab, gstar_tab, hertz, damped, per0, per1, per2,
+                            L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, hist, out, store, skip, blk, idx)
+        _block_law(cnt, blk, hertz, damped, dt, g0, g1, g2)
+        _block_sums(cnt, blk, sums)
+        n_touch += cnt
+        for q in range(cnt):
+            k = idx[q]
+            hist[k, 0] = blk[_HNEW * _BLK + q]
+            hist[k, 1] = blk[(_HNEW + 1) * _BLK + q]
+            hist[k, 2] = blk[(_HNEW + 2) * _BLK + q]
+            F0 = blk[_F * _BLK + q]
+            F1 = blk[(_F + 1) * _BLK + q]
+            F2 = blk[(_F + 2) * _BLK + q]
+            h = blk[_HALF * _BLK + q]
+            if store:
+                out[k, 0] = F0
+                out[k, 1] = F1
+                out[k, 2] = F2
+                out[k, 3] = blk[_C * _BLK + q]
+                out[k, 4] = blk[(_C + 1) * _BLK + q]
+                out[k, 5] = blk[(_C + 2) * _BLK + q]
+                out[k, 6] = h
+                out[k, 7] = blk[_SLIP * _BLK + q]
+            else:
+                a = pairs[k, 0] - row0
+                b = pairs[k, 1] - row0
+                facc[a, 0] += F0
+                facc[a, 1] += F1
+                facc[a, 2] += F2
+                facc[b, 0] -= F0
+                facc[b, 1] -= F1
+                facc[b, 2] -= F2
+                tacc[a, 0] += blk[_TA * _BLK + q]
+                tacc[a, 1] += blk[(_TA + 1) * _BLK + q]
+                tacc[a, 2] += blk[(_TA + 2) * _BLK + q]
+                tacc[b, 0] += blk[_TB * _BLK + q]
+                tacc[b, 1] += blk[(_TB + 1) * _BLK + q]
+                tacc[b, 2] += blk[(_TB + 2) * _BLK + q]
+            rmin = min(blk[_RA * _BLK + q], blk[_RB * _BLK + q])
+            if 2.0 * h > w_ratio * rmin:
+                w_ratio = 2.0 * h / rmin
+                w_idx = k
+    for f in range(5):  # friction, viscous, cell work, elastic normal, elastic tangential
+        partial[c, f] = sums[f]
+    partial[c, 5] = n_touch
+    for f in range(6):  # Love-Weber sum
+        partial[c, 6 + f] = sums[5 + f]
     partial[c, 12] = w_ratio
     partial[c, 13] = w_idx
 
@@ -341,60 +416,89 @@ def _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, kn_bod
         _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab, betas_tab,
                estar_tab, gstar_tab, law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1], cell_size[2],
                0.5 * cell_size[0], 0.5 * cell_size[1], 0.5 * cell_size[2], vel_grad[0], vel_grad[1], vel_grad[2], dt,
-               hist, out, partial, False, facc, tacc, skip)
+               hist, out, partial, False, facc, tacc, 0, skip)
     return nch
 
 
-@njit(cache=True, error_model="numpy")
-def _contacts_scatter(pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab, betas_tab,
+@njit(cache=True, parallel=True, error_model="numpy")
+def _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab, betas_tab,
                       estar_tab, gstar_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc,
-                      force_ext, torque_ext, skip):
-    n = pos.shape[0]
-    for i in range(n):
-        for q in range(3):
-            facc[i, q] = force_ext[i, q]
-            tacc[i, q] = torque_ext[i, q]
+                      skip, dom_chunk, dom_rows):
+    """Domain d (chunks dom_chunk[d]..dom_chunk[d+1]-1) adds its pairs' forces, in pair
+    order, into its own accumulator rows: particle i (dom_rows[d, 0] <= i < dom_rows[d, 1])
+    at row dom_rows[d, 2] + i - dom_rows[d, 0] of facc/tacc, zeroed first.  Domains run in
+    parallel."""
+    m = pairs.shape[0]
+    nd = dom_chunk.shape[0] - 1
+    for d in prange(nd):
+        r0 = dom_rows[d, 0]
+        off = dom_rows[d, 2]
+        fa = facc[off:off + dom_rows[d, 1] - r0]
+        ta = tacc[off:off + dom_rows[d, 1] - r0]
+        fa[:] = 0.0
+        ta[:] = 0.0
+        for c in range(dom_chunk[d], dom_chunk[d + 1]):
+            lo = c * chunk
+            hi = min(m, lo + chunk)
+            _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab,
+                   betas_tab, estar_tab, gstar_tab, law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1],
+                   cell_size[2], 0.5 * cell_size[0], 0.5 * cell_size[1], 0.5 * cell_size[2], vel_grad[0], vel_grad[1],
+                   vel_grad[2], dt, hist, out, partial, True, fa, ta, r0, skip)
+    return (m + chunk - 1) // chunk
+
+
+def domain_split(pairs, chunk, n_domains):
+    """Split the pair list into ``n_domains`` runs of whole chunks for
+    :func:`contact_forces`: returns ``(dom_chunk, dom_rows, rows)``: the chunk bounds of
+    each domain (D+1,), per domain the particle rows its pairs touch and where they start
+    in the accumulators, ``(first, end, offset)`` (D, 3), and the accumulator length.
+    Depends only on the pair list, the chunk and the number of domains, never on the
+    number of threads."""
     m = pairs.shape[0]
     nch = (m + chunk - 1) // chunk
-    for c in range(nch):
-        lo = c * chunk
-        hi = min(m, lo + chunk)
-        _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab, betas_tab,
-               estar_tab, gstar_tab, law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1], cell_size[2],
-               0.5 * cell_size[0], 0.5 * cell_size[1], 0.5 * cell_size[2], vel_grad[0], vel_grad[1], vel_grad[2], dt,
-               hist, out, partial, True, facc, tacc, skip)
-    return nch
+    dom_chunk = np.array([(d * nch) // n_domains for d in range(n_domains + 1)], dtype=np.int64)
+    dom_rows = np.zeros((n_domains, 3), dtype=np.int64)
+    rows = 0
+    for d in range(n_domains):
+        lo = dom_chunk[d] * chunk
+        hi = min(m, dom_chunk[d + 1] * chunk)
+        if hi > lo:
+            first, end = int(pairs[lo, 0]), int(pairs[lo:hi, 1].max()) + 1
+            dom_rows[d] = first, end, rows
+            rows += end - first
+    return dom_chunk, dom_rows, rows
 
 
 def contact_forces(
     pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material,
     mu_tab, betan_tab, betas_tab, estar_tab, gstar_tab, law,
     periodic, cell_size, vel_grad, dt,
-    hist, out, chunk, partial, acc, worst, scatter, facc, tacc, force_ext, torque_ext, skip=None,
+    hist, out, chunk, partial, acc, worst, facc, tacc, skip=None, domains=None,
 ):
     """Forces of every pair; see the module docstring.
 
-    Two paths with the same arithmetic and the same per-particle summation order (pairs
-    where the particle is second, in pair order, then those where it is first), hence
-    bitwise identical results:
+    With ``domains = (dom_chunk, dom_rows)`` (from :func:`domain_split`): each domain adds
+    its pairs' forces and torques, in pair order, into its own accumulator rows of
+    ``facc``/``tacc`` (R, 3); the particle kernel adds ``F_ext`` and then the domains in
+    domain order.  Domains run in parallel, so the result depends on the number of
+    domains, never on the number of threads.  ``out`` is not written.
 
-    * ``scatter`` (one thread): pairs in order, forces added straight into ``facc``,
-      ``tacc`` (initialised from ``force_ext``/``torque_ext``) - no buffer round trip;
-      ``out`` is not written;
-    * otherwise: pairs in parallel chunks into ``out``; the particle kernel gathers.
+    Without ``domains`` (snapshots): per-pair results go to ``out`` (M, 8) (``F_a``, ``n x
+    F_t``, ``delta/2``, sliding flag), in parallel chunks; ``facc``/``tacc`` are unused.
 
     ``partial`` (>= nchunks rows) is scratch; per-chunk sums are added to ``acc`` in chunk
-    order (deterministic for any number of threads).  ``worst`` receives (largest
-    delta/min(r_a, r_b), pair index).  ``skip`` (M,) uint8 or None: pairs left out."""
+    order.  ``worst`` receives (largest delta/min(r_a, r_b), pair index).  ``skip`` (M,)
+    uint8 or None: pairs left out."""
     if skip is None or skip.shape[0] != pairs.shape[0]:
         skip = _NO_SKIP
-    if scatter:
-        nch = _contacts_scatter(pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab, betas_tab,
-                                estar_tab, gstar_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc,
-                                force_ext, torque_ext, skip)
+    if domains is not None:
+        nch = _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab,
+                                betas_tab, estar_tab, gstar_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,
+                                facc, tacc, skip, domains[0], domains[1])
     else:
-        nch = _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab, betas_tab,
-                                 estar_tab, gstar_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc, skip)
+        nch = _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab,
+                                 betas_tab, estar_tab, gstar_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,
+                                 facc, tacc, skip)
     _reduce(nch, partial, acc, worst)
 
 

@@ -116,40 +116,59 @@ def bin_particles(pos, periodic, cell_lo, cell_size, h_min, max_cells):
     return lo, nc, side, cell_start, cell_items, cell_of
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _wrap_index(c, nc):
+    """c mod nc for the c of a cell scan (usually one cell outside): no integer division."""
+    if c >= nc:
+        c -= nc
+        if c >= nc:
+            c %= nc
+    elif c < 0:
+        c += nc
+        if c < 0:
+            c %= nc
+    return c
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _cell_range(x, reach, lo, side, nc, periodic):
+    """First cell and number of cells that a particle at x with reach ``reach`` must scan
+    along one dimension."""
+    fa = np.floor((x - reach - lo) / side)
+    fb = np.floor((x + reach - lo) / side)
+    if not periodic:
+        fa = min(max(fa, -1.0), nc + 0.0)
+        fb = min(max(fb, -1.0), nc + 0.0)
+    a = int(fa)
+    b = int(fb)
+    if periodic:
+        if b - a + 1 >= nc:
+            return 0, nc
+        return a, b - a + 1
+    if a < 0:
+        a = 0
+    if b > nc - 1:
+        b = nc - 1
+    return a, (b - a + 1 if b >= a else 0)
+
+
 @njit(cache=True, error_model="numpy")
-def _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, out, write_at):
-    """Partners of particle i that are not larger than i; writes them at out[write_at:] if
-    out is non-empty.  Returns the count."""
+def _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, out, write_at, limit):
+    """Partners of particle i that are not larger than i; if out is non-empty, writes its
+    ``limit`` partners (the count of a first call) at out[write_at:], using out[-1] as a
+    spare slot.  Returns the count."""
     xi0 = pos[i, 0]
     xi1 = pos[i, 1]
     xi2 = pos[i, 2]
     ri = radius[i]
     reach = 2.0 * ri + skin
-    first = np.empty(3, dtype=np.int64)
-    count = np.empty(3, dtype=np.int64)
-    for d in range(3):
-        fa = np.floor((pos[i, d] - reach - lo[d]) / side[d])
-        fb = np.floor((pos[i, d] + reach - lo[d]) / side[d])
-        if not periodic[d]:
-            fa = min(max(fa, -1.0), nc[d] + 0.0)
-            fb = min(max(fb, -1.0), nc[d] + 0.0)
-        a = int(fa)
-        b = int(fb)
-        if periodic[d]:
-            if b - a + 1 >= nc[d]:
-                a = 0
-                b = nc[d] - 1
-            first[d] = a
-            count[d] = b - a + 1
-        else:
-            if a < 0:
-                a = 0
-            if b > nc[d] - 1:
-                b = nc[d] - 1
-            first[d] = a
-            count[d] = b - a + 1 if b >= a else 0
+    # cell range per dimension (scalars: no allocation in this per-particle routine)
+    f0, n0 = _cell_range(xi0, reach, lo[0], side[0], nc[0], periodic[0])
+    f1, n1 = _cell_range(xi1, reach, lo[1], side[1], nc[1], periodic[1])
+    f2, n2 = _cell_range(xi2, reach, lo[2], side[2], nc[2], periodic[2])
     found = 0
     write = out.shape[0] > 0
+    spare = out.shape[0] - 1
     per0 = periodic[0]
     per1 = periodic[1]
     per2 = periodic[2]
@@ -159,24 +178,34 @@ def _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, c
     iL0 = 1.0 / L0 if per0 else 0.0
     iL1 = 1.0 / L1 if per1 else 0.0
     iL2 = 1.0 / L2 if per2 else 0.0
-    for ix in range(count[0]):
-        cx = first[0] + ix
-        if periodic[0]:
-            cx = cx % nc[0]
-        for iy in range(count[1]):
-            cy = first[1] + iy
-            if periodic[1]:
-                cy = cy % nc[1]
-            for iz in range(count[2]):
-                cz = first[2] + iz
-                if periodic[2]:
-                    cz = cz % nc[2]
-                c = (cx * nc[1] + cy) * nc[2] + cz
-                for q in range(cell_start[c], cell_start[c + 1]):
+    for ix in range(n0):
+        cx = f0 + ix
+        if per0:
+            cx = _wrap_index(cx, nc[0])
+        for iy in range(n1):
+            cy = f1 + iy
+            if per1:
+                cy = _wrap_index(cy, nc[1])
+            # the z cells of a column are consecutive in cell_items: scan them as one run
+            # (two where the range wraps around a periodic boundary)
+            base = (cx * nc[1] + cy) * nc[2]
+            zs = _wrap_index(f2, nc[2]) if per2 else f2
+            ze = zs + n2
+            for run in range(2):
+                if run == 0:
+                    qa = cell_start[base + zs]
+                    qb = cell_start[base + min(ze, nc[2])]
+                else:
+                    if ze <= nc[2]:
+                        break
+                    qa = cell_start[base]
+                    qb = cell_start[base + ze - nc[2]]
+                for q in range(qa, qb):
+                    # branch-free (the tests below are unpredictable): every candidate is
+                    # written at the next free slot, which advances only for a partner;
+                    # once the particle's slots are full, writes go to the spare last slot
                     j = cell_items[q]
                     rj = radius[j]
-                    if rj > ri or (rj == ri and j <= i):
-                        continue
                     d0 = pos[j, 0] - xi0
                     d1 = pos[j, 1] - xi1
                     d2 = pos[j, 2] - xi2
@@ -187,10 +216,10 @@ def _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, c
                     if per2:
                         d2 -= L2 * np.rint(d2 * iL2)
                     cut = ri + rj + skin
-                    if d0 * d0 + d1 * d1 + d2 * d2 < cut * cut:
-                        if write:
-                            out[write_at + found] = j
-                        found += 1
+                    take = (d0 * d0 + d1 * d1 + d2 * d2 < cut * cut) & ((rj < ri) | ((rj == ri) & (j > i)))
+                    if write:
+                        out[write_at + found if found < limit else spare] = j
+                    found += 1 if take else 0
     return found
 
 
@@ -200,13 +229,14 @@ def _find_pairs(pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start
     empty = np.empty(0, dtype=np.int64)
     counts = np.zeros(n + 1, dtype=np.int64)
     for i in prange(n):
-        counts[i + 1] = _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, empty, 0)
+        counts[i + 1] = _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, empty, 0, 0)
     for i in range(n):
         counts[i + 1] += counts[i]
-    partner = np.empty(counts[n], dtype=np.int64)
+    partner = np.empty(counts[n] + 1, dtype=np.int64)
     for i in prange(n):
-        _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, partner, counts[i])
-    return counts, partner
+        _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, partner, counts[i],
+              counts[i + 1] - counts[i])
+    return counts, partner[:-1]
 
 
 @njit(cache=True, error_model="numpy")

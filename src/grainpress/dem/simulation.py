@@ -6,11 +6,8 @@ A step is ``for op in sim.operations: op(sim)``.  The default list, in order:
     rebuild the Verlet list if the previous step said so (and, every
     ``reorder_every`` rebuilds, sort the particles by cell for memory locality);
 *extra force operations*
-    (bonds, body forces ...) add to ``particles.force_ext``/``torque_ext``: insert them
-    with ``sim.insert(op, before="contacts")``.  They must come before ``contacts``:
-    on the single-thread path the contact kernel starts its per-particle sums from
-    ``force_ext``, so a force added after it would be lost there (and the 1- and
-    2-thread paths would then differ);
+    (bonds, body forces ...) add to ``particles.force_ext``/``torque_ext`` (read and
+    cleared by ``integrate``): insert them with ``sim.insert(op, before="contacts")``;
 ``contacts``
     the contact law on every pair of the list (positions ``x_n``, velocities
     ``v_{n-1/2}``): forces, torques, history, dissipation, Love-Weber sum;
@@ -29,8 +26,10 @@ Operations are any callables ``op(sim)`` with a ``name`` attribute; protocols ad
 remove them (``insert``, ``remove``) without touching the loop.  ``add_callback(fn,
 every)`` runs ``fn(sim)`` every ``every`` steps after ``check``.
 
-Determinism: every kernel reduces in fixed chunks, so 1 and 2 threads give bitwise
-identical trajectories; nothing random happens inside a step.
+Determinism: every kernel reduces in fixed chunks, and the contact forces of a particle
+are summed per contact domain (runs of the pair list, ``domains`` of them) in pair order
+and then in domain order, so any number of threads gives bitwise identical trajectories
+(they depend on ``domains``, not on the threads); nothing random happens inside a step.
 """
 
 from __future__ import annotations
@@ -53,6 +52,8 @@ ENERGY_KEYS = (
     "elastic_wall", "dissipated_friction", "dissipated_viscous", "dissipated_local",
     "work_gravity", "work_walls", "work_cell",
 )
+
+_NO_OUT = np.zeros((0, 8))  # the per-pair table is only filled for snapshots (contacts())
 
 
 class _Op:
@@ -90,12 +91,14 @@ class Simulation:
     ``dt`` [s] (default ``dt_safety * critical_dt``; larger than ``critical_dt`` is
     refused), ``skin`` [m] of the Verlet list (default 0.2 x the mean radius),
     ``max_overlap`` (fraction of the smaller radius that stops the run),
-    ``reorder_every`` (rebuilds between spatial sorts; 0 = never).
+    ``reorder_every`` (rebuilds between spatial sorts; 0 = never), ``chunk`` (pairs per
+    reduction chunk), ``domains`` (contact domains, see the module docstring).
     """
 
     def __init__(self, particles: Particles, materials: list[Material], law: str = "linear", walls=(), cell: PeriodicCell | None = None,
                  gravity=(0.0, 0.0, 0.0), local_damping: float = 0.0, dt: float | None = None, dt_safety: float = 0.2,
                  skin: float | None = None, max_overlap: float = 0.25, reorder_every: int = 20, chunk: int = 2048,
+                 domains: int = 8,
                  hertz_reference_overlap: float = 0.01):
         self.particles = particles
         self.materials = list(materials)
@@ -112,6 +115,13 @@ class Simulation:
         self.max_overlap = float(max_overlap)
         self.reorder_every = int(reorder_every)
         self.chunk = int(chunk)
+        if int(domains) < 1:
+            raise ScenarioError(f"domains: must be an integer >= 1 (got {domains})")
+        #: contact domains: runs of the pair list whose forces are summed separately and
+        #: in parallel (see :func:`grainpress.dem.laws.contact_forces`).  The trajectory
+        #: depends on this number, never on the number of threads or the machine; the
+        #: fixed default lets up to 8 threads share the contact kernel
+        self.domains = int(domains)
         self.threads: int | None = None
         #: callables ``hook(order, inverse)`` run after a spatial reordering (new row k is
         #: old row ``order[k]``; old index i is now ``inverse[i]``): extensions that keep
@@ -165,19 +175,14 @@ class Simulation:
         self._grad = np.zeros(3)
         self.pairs = np.zeros((0, 2), dtype=np.int64)
         self.hist = np.zeros((0, 3))
-        self.out = np.zeros((0, 8))
         self._row_start = np.zeros(n + 1, dtype=np.int64)
-        self._tr_start = np.zeros(n + 1, dtype=np.int64)
-        self._tr_index = np.zeros(0, dtype=np.int64)
         self._ref_pos = particles.position.copy()
         self._ref_size = self._cell_size().copy()
         self._cpartial = np.zeros((1, 14))
-        self._scatter = True
         #: predicted on-step velocities and spins, read by the next force evaluation
         self.vest = particles.velocity.copy()
         self.west = particles.angular_velocity.copy()
-        self._facc = np.zeros((n, 3))
-        self._tacc = np.zeros((n, 3))
+        self._set_domains()
         self._ppartial = np.zeros(((n + self.chunk - 1) // self.chunk + 1, _it._NP + 3 * len(self.walls)))
         self.operations: list[Any] = [
             _Op("search", Simulation._op_search),
@@ -342,32 +347,33 @@ class Simulation:
                     old_pairs, old_hist = _nb.relabel_pairs(old_pairs, old_hist, inverse)
                 for hook in self.reorder_hooks:
                     hook(order, inverse)
-        pairs, row_start, tr_start, tr_index, _ = _nb.build_pair_list(p.position, p.radius, self.skin, per, origin, size)
+        pairs, row_start, _, _, _ = _nb.build_pair_list(p.position, p.radius, self.skin, per, origin, size)
         self.hist = _nb.merge_history(old_pairs, old_hist, pairs, p.n) if old_pairs.shape[0] else np.zeros((pairs.shape[0], 3))
         self.pairs = pairs
         self._row_start = row_start
-        self._tr_start = tr_start
-        self._tr_index = tr_index
-        self.out = np.zeros((pairs.shape[0], 8))
         self._cpartial = np.zeros(((pairs.shape[0] + self.chunk - 1) // self.chunk + 1, 14))
+        self._set_domains()
         self._ref_pos = p.position.copy()
         self._ref_size = size.copy()
         self.rebuilds += 1
         self._needs_rebuild = False
 
+    def _set_domains(self):
+        """Contact domains of the current pair list and their force accumulators."""
+        dom_chunk, dom_rows, rows = _laws.domain_split(self.pairs, self.chunk, self.domains)
+        self._dom = (dom_chunk, dom_rows)
+        self._facc = np.zeros((rows, 3))
+        self._tacc = np.zeros((rows, 3))
+
     @staticmethod
     def _op_contacts(sim):
         p = sim.particles
-        sim._scatter = numba.get_num_threads() == 1
-        if sim._facc.shape[0] != p.n:
-            sim._facc = np.zeros((p.n, 3))
-            sim._tacc = np.zeros((p.n, 3))
         _laws.contact_forces(
             sim.pairs, p.position, p.velocity, p.angular_velocity, sim.vest, sim.west, p.radius, p.mass, sim._kn, sim._ks, p.material,
             sim._mu, sim._bn, sim._bs, sim._es, sim._gs, sim._law_id,
             sim._periodic(), sim._cell_size(), sim._grad, sim.dt,
-            sim.hist, sim.out, sim.chunk, sim._cpartial, sim.acc, sim._worst,
-            sim._scatter, sim._facc, sim._tacc, p.force_ext, p.torque_ext, getattr(sim, "pair_skip", None),
+            sim.hist, _NO_OUT, sim.chunk, sim._cpartial, sim.acc, sim._worst,
+            sim._facc, sim._tacc, getattr(sim, "pair_skip", None), sim._dom,
         )
 
     @staticmethod
@@ -389,7 +395,7 @@ class Simulation:
         _it.advance_particles(
             p.position, p.velocity, p.angular_velocity, sim.vest, sim.west, p.radius, p.mass, p.inertia, p.flags, p.material, sim._kn, sim._ks,
             p.force, p.torque, p.force_ext, p.torque_ext,
-            sim.out, sim._row_start, sim._tr_start, sim._tr_index, sim._scatter, sim._facc, sim._tacc,
+            sim._facc, sim._tacc, sim._dom[1],
             sim._wtype, sim._wpoint, sim._wnormal, sim._wradius, sim._wvel, sim._wrvel, sim._wkn, sim._wks, sim._wkmode,
             sim._wmu, sim._wbn, sim._wbs, sim._westar, sim._wgstar, sim.whist,
             sim._law_id, sim.gravity, sim.local_damping, sim.dt, sim._grad, sim._origin(), sim._ref_pos, ref_scale,
@@ -493,7 +499,7 @@ class Simulation:
             self._mu, self._bn, self._bs, self._es, self._gs, self._law_id,
             self._periodic(), self._cell_size(), self._grad, self.dt,
             hist.copy(), out, self.chunk, np.zeros(((m + self.chunk - 1) // self.chunk + 1, 14)), np.zeros_like(self.acc), np.zeros(2),
-            False, self._facc.copy(), self._tacc.copy(), p.force_ext, p.torque_ext,
+            self._facc, self._tacc,
         )
         idx, branch, force, fn, overlap, sliding = _laws.contact_table(pairs, p.position, out, self._periodic(), self._cell_size())
         return {"pairs": pairs[idx].copy(), "branch": branch, "force": force, "normal_force": fn, "overlap": overlap, "sliding": sliding}
@@ -509,8 +515,8 @@ class Simulation:
         st: dict[str, Any] = {f"particles.{k}": getattr(p, k).copy() for k in ("position", "velocity", "angular_velocity", "radius", "mass", "inertia", "material", "flags", "id", "force", "torque", "force_ext", "torque_ext")}
         st.update({
             "kn_body": self._kn.copy(), "ks_body": self._ks.copy(), "vest": self.vest.copy(), "west": self.west.copy(),
-            "pairs": self.pairs.copy(), "hist": self.hist.copy(), "out": self.out.copy(),
-            "row_start": self._row_start.copy(), "tr_start": self._tr_start.copy(), "tr_index": self._tr_index.copy(),
+            "pairs": self.pairs.copy(), "hist": self.hist.copy(),
+            "row_start": self._row_start.copy(),
             "ref_pos": self._ref_pos.copy(), "ref_size": self._ref_size.copy(), "acc": self.acc.copy(),
             "whist": self.whist.copy(), "wall_force": self.wall_force.copy(), "wall_point": self._wpoint.copy(),
             "wall_radius": self._wradius.copy(), "wall_vel": self._wvel.copy(), "wall_rvel": self._wrvel.copy(),
@@ -539,10 +545,7 @@ class Simulation:
         self.west = np.array(st["west"], float).reshape(n, 3)
         self.pairs = np.array(st["pairs"], np.int64).reshape(-1, 2)
         self.hist = np.array(st["hist"], float).reshape(-1, 3)
-        self.out = np.array(st["out"], float).reshape(-1, 8)
         self._row_start = np.array(st["row_start"], np.int64)
-        self._tr_start = np.array(st["tr_start"], np.int64)
-        self._tr_index = np.array(st["tr_index"], np.int64)
         self._ref_pos = np.array(st["ref_pos"], float).reshape(n, 3)
         self._ref_size = np.array(st["ref_size"], float)
         self.acc = np.array(st["acc"], float)
@@ -573,4 +576,5 @@ class Simulation:
         if self.cell is not None:
             self.cell.size = np.array(st["cell.size"], float)
         self._cpartial = np.zeros(((self.pairs.shape[0] + self.chunk - 1) // self.chunk + 1, 14))
+        self._set_domains()
         self._ppartial = np.zeros(((n + self.chunk - 1) // self.chunk + 1, _it._NP + 3 * nw))
