@@ -6,7 +6,8 @@ FrictMat with E = 681 MPa), kt = 0.385 kn, friction 0.325, no damping, dt = 1e-6
 0.4 mm.  Preparation (untimed): random gas at solid fraction 0.25 in a periodic cube,
 compressed isotropically by the cell to 0.62 with local damping; for N >= 1e5 the
 prepared packing of a smaller cell is tiled periodically (2x2x2, or 4x4x4 for 1e6),
-which leaves contacts and coordination as they are.  Timed: ``--steps`` steps of slow
+which leaves contacts and coordination as they are.  After ``--warmup`` untimed steps
+(the packing is reloaded without its contact history and relaxes), timed: ``--steps`` steps of slow
 compression along z (velocity gradient -0.05 1/s), one JSON line per (N, threads) with
 n_particles, threads, particle_steps_per_s, ns_per_particle_step, contacts_per_particle,
 rebuilds, peak_rss_mb, plus solid_fraction, seconds and the machine load.
@@ -65,14 +66,14 @@ def tile(pos, L, k):
     return (pos[None, :, :] + shifts[:, None, :]).reshape(-1, 3), L * k
 
 
-def timed(pos, L, steps, threads):
+def timed(pos, L, steps, threads, warmup):
     numba.set_num_threads(threads)
     n = pos.shape[0]
     p = Particles.create(pos, R, density=RHO)
     cell = PeriodicCell(size=np.full(3, L), velocity_gradient=(0.0, 0.0, -0.05))
     sim = Simulation(p, [Material(**MATERIAL)], cell=cell, dt=DT, skin=SKIN)
     sim.threads = threads  # also below the automatic one-thread threshold
-    sim.run(50)  # compile, first rebuild, caches warm
+    sim.run(warmup)  # compile, first rebuild, and the release of the loaded packing (untimed)
     r0 = sim.rebuilds
     t0 = time.perf_counter()
     sim.run(steps)
@@ -95,6 +96,8 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=0, help="timed steps (default: about 2e8 particle-steps / N, 200..4000)")
     ap.add_argument("--threads", type=int, nargs="*", default=None, help="default: 1 and all cores")
     ap.add_argument("--prep-steps", type=int, default=20000)
+    ap.add_argument("--warmup", type=int, default=300, help="untimed steps before timing: the packing is loaded without its contact history, "
+                    "so the first steps relax it (more rebuilds); timing starts in the steady slow compression")
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args(argv)
     threads = args.threads or sorted({1, numba.config.NUMBA_NUM_THREADS})
@@ -108,7 +111,7 @@ def main(argv=None):
         pos, L = tile(*base_cache[nb], k) if k > 1 else base_cache[nb]
         steps = args.steps or int(min(4000, max(200, 2e8 / n)))
         for t in threads:
-            print(json.dumps(timed(pos, L, steps, t)), flush=True)
+            print(json.dumps(timed(pos, L, steps, t, args.warmup)), flush=True)
 
 
 if __name__ == "__main__":

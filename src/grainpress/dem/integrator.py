@@ -122,7 +122,9 @@ def advance_particles(
             T1 = torque_ext[i, 1]
             T2 = torque_ext[i, 2]
             for d in range(nd):
-                if dom_rows[d, 0] <= i < dom_rows[d, 1]:
+                if dom_rows[d, 0] > i:
+                    break  # first rows grow with d (empty domains hold 0, 0)
+                if i < dom_rows[d, 1]:
                     r = dom_rows[d, 2] + i - dom_rows[d, 0]
                     F0 += facc[r, 0]
                     F1 += facc[r, 1]
