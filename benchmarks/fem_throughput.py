@@ -2,6 +2,9 @@
 
 Cases (issue 7):
 
+* ``small_disk_overhead`` -- one disk of 196 triangles, 2000 explicit steps: the per-call
+  overhead (thread start-up of parallel regions, Python work per step).
+
 * ``square_lattice_viscoelastic`` -- the square-lattice unit cell of the viscoelastic
   study (d = 1 mm, G0 = 477.6 MPa, nu0 = 0.4, G0/Ginf = K0/Kinf = 85.5, tau = 0.55 s,
   friction 0.1), about 2000 elements, implicit, strain rate 0.03 1/s, loaded until the
@@ -17,8 +20,14 @@ Keys: case, n_elements, steps, element_updates_per_s, ns_per_element_step (wall 
 element per step, contact, output and Python overhead included), wall_s, threads, and
 case-specific results.  Usage::
 
-    PYTHONPATH=src python benchmarks/fem_throughput.py [--reduced] [--case lattice|box|all] [--threads N]
-        [--quasistatic] [--max-steps N]
+    PYTHONPATH=src python benchmarks/fem_throughput.py [--reduced] [--case small|lattice|box|all] [--threads N]
+        [--quasistatic] [--max-steps N] [--damping-reference affine|absolute] [--target-dt S]
+        [--mass-scaling S] [--n-particles N] [--n-triangles N] [--phi-start PHI] [--curves FILE.npz]
+
+The box case damps the velocity relative to the affine wall-driven flow by default and
+reads the quasi-static comparison on the bottom (fixed) wall; ``cpu_s`` and
+``ns_per_element_step_cpu`` (process CPU time) accompany the wall times because the
+machine is shared (validation/fem_engine.md).
 
 ``--max-steps N`` stops the box case after N steps and adds ``estimated_total_steps``
 and ``estimated_wall_s`` (extrapolated at the current step size; ``completed`` false).
@@ -50,61 +59,112 @@ def lattice_case(threads: int) -> dict:
     })
     eng = sc.build()
     t0 = time.perf_counter()
+    c0 = time.process_time()
     while not eng.finished:
         eng.advance(1000)
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     curve = np.array(eng._curve)
     ne = eng.system.mesh.n_elements
     steps = eng.step
     return {"case": "square_lattice_viscoelastic", "n_elements": ne, "steps": steps,
             "element_updates_per_s": ne * steps / wall, "ns_per_element_step": wall / (ne * steps) * 1e9,
-            "wall_s": wall, "threads": numba.get_num_threads(), "min_porosity": float(1 - curve[:, 0].max()),
+            "wall_s": wall, "cpu_s": cpu, "threads": numba.get_num_threads(),
+            "min_porosity": float(1 - curve[:, 0].max()),
             "max_stress_over_E0": float(curve[:, 1].max() / (2 * G0 * (1 + nu0))),
             "energy_balance_error_rel": eng.summary()["energy_balance_error"] / eng.summary()["energy_external"]}
 
 
-def box_scenario(reduced: bool, threads: int, velocity: float, seed: int = 1) -> dict:
+def small_case(threads: int, steps: int = 2000) -> dict:
+    """Per-call overhead: one disk of about 200 triangles between plates, explicit steps
+    (the 196-element mesh on which a kernel call used to cost ~1 ms with 2 threads)."""
+    from grainpress.fem import ContactSettings, FemSystem, Material, Walls, assemble_disks
+    if threads:
+        numba.set_num_threads(threads)
+    r = 0.005
+    mesh = assemble_disks(np.array([[0.0, 0.0]]), np.array([r]), 200)
+    walls = Walls(np.array([[0.0, -r], [0.0, r]]), np.array([[0.0, 1.0], [0.0, -1.0]]),
+                  np.array([[0.0, 0.0], [0.0, -0.01]]))
+    s = FemSystem(mesh, Material(4.485e5, 0.495, 1180.0), ContactSettings(), walls, damping=35.0)
+    s.explicit_step()
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    for _ in range(steps):
+        s.explicit_step()
+    wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
+    ne = mesh.n_elements
+    return {"case": "small_disk_overhead", "n_elements": ne, "steps": steps,
+            "element_updates_per_s": ne * steps / wall, "ns_per_element_step": wall / (ne * steps) * 1e9,
+            "wall_s": wall, "cpu_s": cpu, "us_per_step": wall / steps * 1e6, "threads": numba.get_num_threads()}
+
+
+def box_scenario(reduced: bool, threads: int, velocity: float, seed: int = 1, damping_reference: str = "affine",
+                 target_dt: float = 2e-5, n_particles: int = 0, n_triangles: int = 0,
+                 mass_scaling: float = 1.0, phi_start: float = 0.0) -> dict:
     mu, nu = 0.15e6, 0.495
     n, ntri, phi0, target = (40, 100, 0.75, 0.86) if reduced else (400, 400, 0.80, 0.95)
+    if n_particles:
+        n = n_particles
+    if n_triangles:
+        ntri = n_triangles
+    phi0 = phi_start or phi0
     return {"kind": "fem", "run": {"threads": threads, "seed": seed},
             "geometry": {"type": "box", "n_particles": n, "d_min": 0.01, "d_max": 0.015, "distribution": "volume",
                          "packing_fraction": phi0, "n_triangles": ntri},
             "material": {"young": 2 * mu * (1 + nu), "poisson": nu, "density": 1180.0},
             "contact": {"friction": 0.2, "wall_friction": 0.0},
-            "solver": {"type": "explicit", "damping": 35.0, "target_dt": 2e-5},
+            "solver": {"type": "explicit", "damping": 35.0, "target_dt": target_dt, "mass_scaling": mass_scaling,
+                       "damping_reference": damping_reference},
             "loading": {"wall_velocity": velocity, "target_packing_fraction": target}}
 
 
-def box_case(reduced: bool, threads: int, velocity: float = 0.035, max_steps: int = 0) -> tuple[dict, np.ndarray]:
+def box_case(reduced: bool, threads: int, velocity: float = 0.035, max_steps: int = 0, **kw) -> tuple[dict, np.ndarray]:
+    """Run the box case; returns (result line, curve rows (packing fraction, bottom-wall
+    stress, top-wall stress, time) sampled every ``every`` steps)."""
     t0 = time.perf_counter()
-    eng = scenario_from_dict(box_scenario(reduced, threads, velocity)).build()
+    sc = box_scenario(reduced, threads, velocity, **kw)
+    eng = scenario_from_dict(sc).build()
     build_s = time.perf_counter() - t0
     eng.advance(1)  # compile outside the timing
     t0 = time.perf_counter()
+    c0 = time.process_time()
     qmax = 0.0
+    qfmax = 0.0
+    curve = []
+    every = 50
+    s = eng.system
+    width = float(s.wall_point[3, 0] - s.wall_point[2, 0])
     while not eng.finished and (max_steps <= 0 or eng.step < max_steps):
-        eng.advance(500 if max_steps <= 0 else min(500, max_steps - eng.step))
-        r = eng.record()
-        if r["stress"] > 1e-3 * eng.system.material.young:
-            qmax = max(qmax, r["kinetic_over_stored"])
+        eng.advance(every if max_steps <= 0 else min(every, max_steps - eng.step))
+        curve.append((s.packing_fraction(), -s.wall_force[0, 1] / width, s.wall_force[1, 1] / width, s.time))
+        if curve[-1][1] > 1e-3 * s.material.young:
+            e = s.energies()
+            qmax = max(qmax, e["kinetic"] / e["stored"])
+            qfmax = max(qfmax, e["kinetic_fluctuation"] / e["stored"])
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     ne = eng.system.mesh.n_elements
     steps = eng.step
     out = {"case": "box_40_disks_reduced" if reduced else "box_400_disks", "n_elements": ne, "steps": steps,
            "element_updates_per_s": ne * steps / wall, "ns_per_element_step": wall / (ne * steps) * 1e9,
-           "wall_s": wall, "threads": numba.get_num_threads(), "wall_velocity": velocity,
+           "wall_s": wall, "cpu_s": cpu, "ns_per_element_step_cpu": cpu / (ne * steps) * 1e9,
+           "threads": numba.get_num_threads(), "wall_velocity": velocity,
            "final_packing_fraction": eng.system.packing_fraction(),
            "added_mass_fraction": eng.system.added_mass_fraction,
            "max_kinetic_over_stored_above_jamming": qmax,
+           "max_fluctuating_kinetic_over_stored_above_jamming": qfmax,
+           "damping_reference": s.damping_reference, "mass_scaling": sc["solver"]["mass_scaling"], "dt": s.dt, "target_dt": sc["solver"]["target_dt"],
            "energy_balance_error_rel": eng.summary()["energy_balance_error"] / eng.summary()["energy_external"],
            "build_s": build_s, "completed": bool(eng.finished)}
     if not eng.finished:  # stopped by --max-steps: extrapolate at the current step size
-        phi0 = box_scenario(reduced, threads, velocity)["geometry"]["packing_fraction"]
+        phi0 = sc["geometry"]["packing_fraction"]
         target = eng.scenario.loading.target_packing_fraction
         total = eng.height0 * (1 - phi0 / target) / (velocity * eng.system.dt)
         out["estimated_total_steps"] = float(total)
         out["estimated_wall_s"] = float(wall / steps * total)
-    return out, np.array(eng._curve)
+        out["estimated_cpu_s"] = float(cpu / steps * total)
+    return out, np.array(curve)
 
 
 def quasistatic_difference(c1: np.ndarray, c2: np.ndarray, threshold: float, width: float = 0.005) -> float:
@@ -127,21 +187,38 @@ def quasistatic_difference(c1: np.ndarray, c2: np.ndarray, threshold: float, wid
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reduced", action="store_true", help="small box case (40 disks, 100 triangles each)")
-    ap.add_argument("--case", choices=["lattice", "box", "all"], default="all")
+    ap.add_argument("--case", choices=["lattice", "box", "small", "all"], default="all")
     ap.add_argument("--threads", type=int, default=0, help="numba threads (0 = all)")
     ap.add_argument("--quasistatic", action="store_true", help="repeat the box at half speed, compare the curves")
     ap.add_argument("--max-steps", type=int, default=0, help="stop the box case after N steps and extrapolate")
+    ap.add_argument("--damping-reference", choices=["affine", "absolute"], default="affine",
+                    help="box case: damp the velocity relative to the affine wall-driven flow, or the absolute one")
+    ap.add_argument("--target-dt", type=float, default=2e-5, help="box case: mass-scaling target step [s]")
+    ap.add_argument("--n-particles", type=int, default=0, help="box case: override the number of disks")
+    ap.add_argument("--n-triangles", type=int, default=0, help="box case: override the triangles per disk")
+    ap.add_argument("--mass-scaling", type=float, default=1.0, help="box case: uniform density factor [-]")
+    ap.add_argument("--phi-start", type=float, default=0.0, help="box case: override the initial packing fraction")
+    ap.add_argument("--curves", default="", help="box case: save the curves (phi, bottom, top stress, t) to this .npz")
     a = ap.parse_args()
+    if a.case in ("small", "all"):
+        print(json.dumps(small_case(a.threads)), flush=True)
     if a.case in ("lattice", "all"):
         print(json.dumps(lattice_case(a.threads)), flush=True)
     if a.case in ("box", "all"):
-        res, curve = box_case(a.reduced, a.threads, max_steps=a.max_steps)
-        if a.quasistatic:
-            res2, curve2 = box_case(a.reduced, a.threads, velocity=0.0175)
-            E = 2 * 0.15e6 * 1.495
-            res["quasistatic_max_rel_diff_half_speed"] = quasistatic_difference(curve, curve2, 1e-3 * E)
-            res["wall_s_half_speed"] = res2["wall_s"]
+        kw = dict(damping_reference=a.damping_reference, target_dt=a.target_dt, n_particles=a.n_particles,
+                  n_triangles=a.n_triangles, mass_scaling=a.mass_scaling, phi_start=a.phi_start)
+        res, curve = box_case(a.reduced, a.threads, max_steps=a.max_steps, **kw)
         print(json.dumps(res), flush=True)
+        if a.quasistatic:
+            res2, curve2 = box_case(a.reduced, a.threads, velocity=0.0175, max_steps=2 * a.max_steps, **kw)
+            E = 2 * 0.15e6 * 1.495
+            res2["quasistatic_max_rel_diff_half_speed_bottom"] = quasistatic_difference(curve, curve2, 1e-3 * E)
+            res2["quasistatic_max_rel_diff_half_speed_top"] = quasistatic_difference(curve[:, [0, 2]], curve2[:, [0, 2]],
+                                                                                    1e-3 * E)
+            res2["jamming_threshold_stress_Pa"] = 1e-3 * E
+            print(json.dumps(res2), flush=True)
+        if a.curves:
+            np.savez(a.curves, fast=curve, slow=curve2 if a.quasistatic else np.zeros((0, 4)))
 
 
 if __name__ == "__main__":

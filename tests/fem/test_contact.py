@@ -32,9 +32,11 @@ def test_two_disks_hertz_line_contact_half_width():
     develop no tangential traction, so friction does not change the Hertz solution).
     a is fitted to the nodal pressures p_i = 2 f_i / l_i (both passes sample the same
     gap) with the Hertz profile p0 sqrt(1 - (x - xc)^2/a^2), p0 = 2F/(pi a).
-    Tolerance 6%: about 20 nodes sample the contact, and the penalty and the finite disk
-    (the opposite load 2R away changes the surface curvature slightly) shift a by a few
-    percent (measured 0.960 at 1600 and 0.951 at 3200 triangles per disk)."""
+    The two-disk convention is the one of Johnson; a disk on a rigid plane (R = R1,
+    E* = E/(1 - nu^2)) gives the same a.  Tolerance 6%: the fitted a is 4-5% low (measured
+    0.960 at 1600 and 0.951 at 3200 triangles per disk), a systematic offset whose cause is
+    not identified: it does not depend on the penalty (10 or 40), on the mesh, or on the
+    load (a 4x smaller compression gives no better ratio), see validation/fem_engine.md."""
     nu = 0.3
     m = _two_disks(1600)
     mat = Material(1e6, nu, density=1000.0)

@@ -87,11 +87,13 @@ def test_near_incompressibility_without_locking():
 
 
 def test_threads_give_bitwise_identical_results():
+    """parallel_min_elements=0: the small mesh really runs on 2 threads (by default
+    FemSystem runs meshes below PARALLEL_MIN_ELEMENTS on one thread)."""
     def run():
         m = assemble_disks(np.array([[0.0, 0.0]]), np.array([R]), 100)
         walls = Walls(np.array([[0, -R], [0, R]]), np.array([[0, 1.0], [0, -1.0]]), np.array([[0, 0.0], [0, -0.5]]))
         s = FemSystem(m, Material(1e6, 0.45, model="abaqus", g=[0.3], tau_g=[1e-3]), ContactSettings(friction=0.3,
-                      wall_friction=0.3), walls, damping=50.0)
+                      wall_friction=0.3), walls, damping=50.0, parallel_min_elements=0)
         for _ in range(400):
             s.explicit_step()
         return s.x.copy(), s.wall_force.copy()
@@ -126,3 +128,49 @@ def test_plate_compression_converged_fine_meshes(nu):
     big = es >= 0.1
     assert np.max(np.abs(res[200][1][big] - res[400][1][big]) / res[400][1][big]) < 0.025
     assert np.max(np.abs(res[100][1][big] - res[400][1][big]) / res[400][1][big]) < 0.04
+
+
+def test_affine_damping_leaves_the_imposed_flow_undamped():
+    """A disk moving with two walls that translate together (imposed flow: uniform
+    velocity V, no strain) and touching neither: with damping of the absolute velocity its
+    velocity decays by the exact discrete factor ((1 - a dt/2)/(1 + a dt/2)) per step; with
+    damping relative to the affine wall-driven flow it keeps V (no force acts).  Tolerance
+    1e-9 relative: round-off of the central-difference update only."""
+    R = 0.01
+    V = 0.1
+    out = {}
+    for ref in ("absolute", "affine"):
+        m = assemble_disks(np.array([[0.0, 0.0]]), np.array([R]), 100)
+        walls = Walls(np.array([[0.0, -2 * R], [0.0, 2 * R]]), np.array([[0.0, 1.0], [0.0, -1.0]]),
+                      np.array([[0.0, V], [0.0, V]]))
+        s = FemSystem(m, Material(1e6, 0.3, density=1000.0), ContactSettings(), walls, damping=50.0,
+                      damping_reference=ref)
+        s.v[:, 1] = V
+        for _ in range(200):
+            s.explicit_step()
+        out[ref] = (s.v[:, 1].copy(), s.dt, s.step)
+    v, dt, n = out["absolute"]
+    c = (1 - 0.5 * 50.0 * dt) / (1 + 0.5 * 50.0 * dt)
+    assert np.allclose(v, V * c ** n, rtol=1e-9, atol=0)
+    v, dt, n = out["affine"]
+    assert np.allclose(v, V, rtol=1e-9, atol=0)
+
+
+def test_affine_reference_field_and_energy_balance_in_a_compressed_box():
+    """The affine reference field interpolates the wall velocities (bottom 0, top -V) and
+    the energy balance closes within 1% of the external work with affine damping (the
+    damping work is that of the force -alpha m (v - v_ref))."""
+    R = 0.01
+    m = assemble_disks(np.array([[0.0, 0.0], [0.017, 0.012]]), np.array([R, R]), 100)
+    walls = Walls.box(-R, -R, 0.017 + R, 0.012 + R, top_velocity=0.2)
+    s = FemSystem(m, Material(1e6, 0.4, density=1000.0), ContactSettings(penalty=10, friction=0.3,
+                  wall_friction=0.2), walls, damping=100.0, damping_reference="affine")
+    a, b = s.reference_velocity(1e-6)
+    for y, vy in ((-R, 0.0), (0.012 + R, -0.2)):
+        assert abs(a[1] + b[1] * y - vy) < 1e-12
+    assert a[0] == 0.0 and b[0] == 0.0  # fixed side walls
+    while s.time < 0.035:
+        s.explicit_step()
+    e = s.energies()
+    assert e["damping"] > 0 and e["frictional"] > 1e-3 * e["external"]
+    assert abs(e["balance_error"]) < 0.01 * e["external"]

@@ -38,7 +38,9 @@ reported so that the energy balance closes.
 
 Broad phase: particle bounding boxes in a uniform cell grid (cell side = largest box),
 candidate pairs from the 3 x 3 neighbouring cells; a periodic cell (a few particles) tests
-every pair and every image shift.  The narrow phase is parallel over slave nodes, each
+every pair and every image shift.  The closest master segment of a slave node is found by a
+windowed local search that starts at the segment matching the node's polar angle about the
+master centre (see :func:`_closest_segment`), not by a scan of the whole master boundary.  The narrow phase is parallel over slave nodes, each
 writing only its own contact slots (at most ``MAX_SLOTS``), and the forces are scattered
 in a fixed serial order: bitwise identical for any thread count.
 """
@@ -52,6 +54,8 @@ MAX_SLOTS = 4
 #: slot record columns (float array (NB, MAX_SLOTS, NCOL))
 C_XI, C_GAP, C_FN, C_FT, C_NX, C_NY, C_TX, C_TY, C_DFRIC, C_STICK = range(10)
 NCOL = 10
+#: code of an empty contact slot
+EMPTY = -(2 ** 62)
 
 
 @njit(cache=True, parallel=True)
@@ -203,6 +207,91 @@ def broad_phase(bbox, margin, periodic, cell_x, cell_y):
     return ptr, master, shift
 
 
+@njit(cache=True, inline="always")
+def _segment_d2(x, boundary_nodes, b0, m, j, px, py, sx, sy):
+    """Squared distance of (px, py) to boundary segment j (mod m) of the master that
+    starts at b0 (shifted by sx, sy), and the clamped projection parameter."""
+    j = j % m
+    ia = boundary_nodes[b0 + j]
+    ib = boundary_nodes[b0 + (j + 1) % m]
+    ax = x[ia, 0] + sx
+    ay = x[ia, 1] + sy
+    tx = x[ib, 0] - x[ia, 0]
+    ty = x[ib, 1] - x[ia, 1]
+    ll = tx * tx + ty * ty
+    xi = ((px - ax) * tx + (py - ay) * ty) / ll
+    xi = min(1.0, max(0.0, xi))
+    dx = px - ax - xi * tx
+    dy = py - ay - xi * ty
+    return dx * dx + dy * dy, xi
+
+
+@njit(cache=True)
+def _closest_segment(x, boundary_nodes, b0, m, px, py, sx, sy, cx, cy):
+    """Closest boundary segment of a master polygon to a slave node: (d^2, j, xi).
+
+    Windowed local search instead of a scan of all m segments: the search starts at the
+    segment whose index matches the slave's polar angle about the master centre (c)
+    relative to the angle of the master's first boundary node (the boundary is ordered
+    counter-clockwise and nearly uniform in angle for a deformed disk), scans +-WINDOW
+    segments, and extends the scanned interval by WINDOW segments on a side as long as
+    the best segment lies within WINDOW of that side (up to the whole polygon).  For the
+    star-shaped particles here and slave nodes within the contact margin or penetration
+    depth this finds the global minimum of the full scan at a fraction of the cost.  Ties
+    (a vertex shared by two segments) go to the lower index in the scanned order."""
+    WINDOW = 4
+    if m <= 4 * WINDOW + 2:
+        best = 1e300
+        bj = -1
+        bxi = 0.0
+        for j in range(m):
+            d2, xi = _segment_d2(x, boundary_nodes, b0, m, j, px, py, sx, sy)
+            if d2 < best:
+                best = d2
+                bj = j
+                bxi = xi
+        return best, bj, bxi
+    i0 = boundary_nodes[b0]
+    th0 = np.arctan2(x[i0, 1] + sy - cy, x[i0, 0] + sx - cx)
+    th = np.arctan2(py - cy, px - cx)
+    fr = (th - th0) / (2.0 * np.pi)
+    fr -= np.floor(fr)
+    j0 = min(m - 1, int(fr * m))
+    lo = j0 - WINDOW
+    hi = j0 + WINDOW
+    best = 1e300
+    bk = lo
+    bxi = 0.0
+    for k in range(lo, hi + 1):
+        d2, xi = _segment_d2(x, boundary_nodes, b0, m, k, px, py, sx, sy)
+        if d2 < best:
+            best = d2
+            bk = k
+            bxi = xi
+    while hi - lo + 1 < m:
+        if bk - lo < WINDOW:
+            nlo = max(lo - WINDOW, hi + 1 - m)
+            for k in range(lo - 1, nlo - 1, -1):
+                d2, xi = _segment_d2(x, boundary_nodes, b0, m, k, px, py, sx, sy)
+                if d2 < best:
+                    best = d2
+                    bk = k
+                    bxi = xi
+            lo = nlo
+        elif hi - bk < WINDOW:
+            nhi = min(hi + WINDOW, lo - 1 + m)
+            for k in range(hi + 1, nhi + 1):
+                d2, xi = _segment_d2(x, boundary_nodes, b0, m, k, px, py, sx, sy)
+                if d2 < best:
+                    best = d2
+                    bk = k
+                    bxi = xi
+            hi = nhi
+        else:
+            break
+    return best, bk % m, bxi
+
+
 @njit(cache=True, parallel=True)
 def narrow_phase(x, x_prev, boundary_nodes, boundary_ptr, bnd_particle, l0, bbox,
                  ptr, master, shift, cell_x, cell_y, dcell_x, dcell_y,
@@ -243,26 +332,8 @@ def narrow_phase(x, x_prev, boundary_nodes, boundary_ptr, bnd_particle, l0, bbox
                     continue
                 b0 = boundary_ptr[q]
                 m = boundary_ptr[q + 1] - b0
-                best = 1e300
-                bj = -1
-                bxi = 0.0
-                for j in range(m):
-                    ia = boundary_nodes[b0 + j]
-                    ib = boundary_nodes[b0 + (j + 1) % m]
-                    ax = x[ia, 0] + sx
-                    ay = x[ia, 1] + sy
-                    tx = x[ib, 0] - x[ia, 0]
-                    ty = x[ib, 1] - x[ia, 1]
-                    ll = tx * tx + ty * ty
-                    xi = ((px - ax) * tx + (py - ay) * ty) / ll
-                    xi = min(1.0, max(0.0, xi))
-                    dx = px - ax - xi * tx
-                    dy = py - ay - xi * ty
-                    d2 = dx * dx + dy * dy
-                    if d2 < best:
-                        best = d2
-                        bj = j
-                        bxi = xi
+                best, bj, bxi = _closest_segment(x, boundary_nodes, b0, m, px, py, sx, sy,
+                                                 bbox[q, 4] + sx, bbox[q, 5] + sy)
                 ia = boundary_nodes[b0 + bj]
                 ib = boundary_nodes[b0 + (bj + 1) % m]
                 tx = x[ib, 0] - x[ia, 0]
@@ -362,6 +433,11 @@ def narrow_phase(x, x_prev, boundary_nodes, boundary_ptr, bnd_particle, l0, bbox
             r[C_DFRIC] = dfric
             r[C_STICK] = stick
             nslot += 1
+        for k in range(nslot, code.shape[1]):  # unused slots hold zeros (no stale records)
+            node_a[s_, k] = 0
+            node_b[s_, k] = 0
+            for c2 in range(rec.shape[2]):
+                rec[s_, k, c2] = 0.0
     return overflow.sum()
 
 

@@ -88,6 +88,8 @@ class FemContactTable(Model):
 class FemSolverTable(Model):
     type: Literal["explicit", "implicit"] = Field("explicit", description="explicit dynamics or implicit quasi-static Newton-Raphson")
     damping: float = Field(35.0, ge=0, description="mass-proportional damping alpha (explicit) [1/s]")
+    damping_reference: Literal["absolute", "affine"] = Field(
+        "absolute", description="velocity the damping acts on: absolute, or relative to the affine flow imposed by the walls/cell (explicit)")
     mass_scaling: float = Field(1.0, ge=1, description="factor on every density (explicit) [-]")
     target_dt: float = Field(0.0, ge=0, description="raise element densities so that the stable step reaches this (explicit; 0 = off) [s]")
     dt_safety: float = Field(0.8, gt=0, le=1, description="fraction of the critical step (explicit) [-]")
@@ -170,7 +172,7 @@ class FemEngine:
         self.system = FemSystem(mesh, mat, contact, walls, damping=s.damping, mass_scaling=s.mass_scaling,
                                 target_dt=s.target_dt, dt_safety=s.dt_safety,
                                 cell_strain_rate=load.strain_rate if mesh.cell is not None else 0.0,
-                                regularization=s.regularization)
+                                regularization=s.regularization, damping_reference=s.damping_reference)
         self.mesh_report = mesh_quality(mesh.points, mesh.triangles)
         self.stage = 0
         self.top0 = float(self.system.wall_point[1, 1]) if walls is not None else 0.0
@@ -195,6 +197,15 @@ class FemEngine:
             width = float(s.wall_point[3, 0] - s.wall_point[2, 0])
             return float(s.wall_force[1, 1] / width)
         return float(s.wall_force[1, 1] / self.scenario.geometry.diameter)
+
+    def _bottom_stress(self) -> float:
+        """Compressive stress on the fixed bottom wall (box: force over the width) [Pa]; the
+        top-wall stress for other geometries (see :meth:`_stress`)."""
+        s = self.system
+        if s.periodic or self.scenario.geometry.type != "box":
+            return self._stress()
+        width = float(s.wall_point[3, 0] - s.wall_point[2, 0])
+        return float(-s.wall_force[0, 1] / width)
 
     def _curve_point(self):
         return (self.system.packing_fraction(), self._stress(), self.system.time)
@@ -268,6 +279,8 @@ class FemEngine:
                "mean_coordination": float(per.mean()), "n_contacts": float(pairs.shape[0]),
                "mean_contact_length": float(length.mean()) if length.size else 0.0,
                "kinetic_over_stored": e["kinetic"] / e["stored"] if e["stored"] > 0 else 0.0,
+               "fluctuating_kinetic_over_stored": e["kinetic_fluctuation"] / e["stored"] if e["stored"] > 0 else 0.0,
+               "bottom_stress": self._bottom_stress(),
                "min_nodal_J": float(s._w["Jn"].min())}
         for k in ("stored", "contact", "kinetic", "viscous", "frictional", "damping", "external", "balance_error"):
             row[f"energy_{k}"] = float(e[k])

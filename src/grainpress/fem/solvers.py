@@ -9,7 +9,15 @@ Explicit dynamics, :meth:`FemSystem.explicit_step` (lumped mass, central differe
     v(n+1/2) = [(1 - alpha dt/2) v(n-1/2) + dt M^-1 (f_contact(n) - f_int(n))] / (1 + alpha dt/2)
     x(n+1)   = x(n) + dt v(n+1/2)
 
-with mass-proportional damping C = alpha M (the alpha = 35 1/s of the neo-Hookean study).
+with mass-proportional damping C = alpha M (the alpha = 35 1/s of the neo-Hookean study),
+acting on the absolute velocity (``damping_reference = "absolute"``) or on the velocity
+relative to the affine flow imposed by the walls or the periodic cell (``"affine"``, see
+:meth:`FemSystem.reference_velocity`): damping the absolute velocity of a box compressed
+at wall speed V adds a drag stress alpha rho phi V H / 2 that is proportional to V, which
+is what made the stress-packing curve depend on the wall speed; the affine flow itself has
+zero acceleration, so only the non-affine motion needs damping.  The kinetic energy of the
+motion relative to the reference field is reported (``kinetic_fluctuation``) for the
+quasi-static check.
 A stiffness-proportional Rayleigh term C = beta K is not used: for central differences
 the stable step with damping ratio xi_max = beta omega_max / 2 at the highest mesh
 frequency is dt <= (2/omega_max)(sqrt(1 + xi_max^2) - xi_max) ~ 1/(beta omega_max^2); with
@@ -39,7 +47,16 @@ particles (no particle is fixed in a box or a periodic cell); as it acts on the
 departure from the affine predictor it does not resist the imposed deformation; its
 work is reported as damping energy.  Limitation: with many sliding frictional contacts
 (stick/slip switching between iterations) Newton may cycle and the step is cut until it
-fails; frictional packings that rearrange are the explicit solver's job.
+fails; frictional packings that rearrange are the explicit solver's job.  (Holding the
+stick/slip state through a Newton solve and updating it between solves was tried: with a
+1% Coulomb tolerance it converged on the square-lattice cell but needed more iterations,
+392 against 337 over the first 15 load steps, and on a disk between mu = 0.5 plates the
+slip directions of contacts with almost no tangential motion reversed from solve to solve;
+see validation/fem_engine.md.)
+
+Threads: below ``parallel_min_elements`` elements the kernels run on one thread (a
+parallel region on the shared 2-core machine waits for the second core, ~0.6-1.4 ms per
+call, far more than the work of a small mesh); results are bitwise the same either way.
 
 Both raise :class:`~grainpress.errors.SimulationError` on inverted elements, NaN or
 divergence, naming the step, the element and its particle.
@@ -54,19 +71,86 @@ initial configuration, e.g. a wall placed inside a particle) = stored + contact 
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from numba import njit, prange
 
-from ..errors import SimulationError
+from ..errors import ScenarioError, SimulationError
 from . import contact as C
 from .elements import internal_forces, particle_geometry, reference_geometry, tangent_coo
 from .materials import Material, prony_coefficients
 from .mesh import FemMesh
 
 ENERGY_KEYS = ("external", "internal_work", "frictional", "damping")
+
+#: below this many elements the kernels run on one thread: a parallel region on the shared
+#: 2-core machine waits for the second core (measured ~0.6 ms per call for 196 elements with
+#: 2 threads against 15 us with 1), far more than the work.
+PARALLEL_MIN_ELEMENTS = 20000
+
+
+@njit(cache=True, parallel=True)
+def explicit_update(x, v, f_int, f_con, mass, dt, alpha, ref_a, ref_b, x_new, v_new):
+    """Central-difference update with mass-proportional damping of the velocity relative
+    to the reference field v_ref[n, k] = ref_a[k] + ref_b[k] x[n, k] (zero for damping of
+    the absolute velocity)::
+
+        v_new = [(1 - alpha dt/2) v + alpha dt v_ref + dt (f_con - f_int)/m] / (1 + alpha dt/2)
+        x_new = x + dt v_new
+
+    Returns nothing; the damping work is summed by :func:`step_energies`."""
+    P = x.shape[0]
+    c0 = 1.0 - 0.5 * alpha * dt
+    c1 = 1.0 / (1.0 + 0.5 * alpha * dt)
+    for n in prange(P):
+        im = dt / mass[n]
+        for k in range(2):
+            vr = ref_a[k] + ref_b[k] * x[n, k]
+            vn = (c0 * v[n, k] + alpha * dt * vr + im * (f_con[n, k] - f_int[n, k])) * c1
+            v_new[n, k] = vn
+            x_new[n, k] = x[n, k] + dt * vn
+
+
+@njit(cache=True)
+def step_energies(x_old, x_new, v_old, v_new, f_int_old, f_int_new, mass, dt, alpha, ref_a, ref_b):
+    """(internal work increment (trapezoidal), damping work alpha dt m (vbar - v_ref) . vbar,
+    kinetic energy, kinetic energy relative to v_ref at x_new) of one explicit step;
+    serial sums in node order (deterministic)."""
+    P = x_old.shape[0]
+    wi = 0.0
+    wd = 0.0
+    ke = 0.0
+    kf = 0.0
+    for n in range(P):
+        m = mass[n]
+        for k in range(2):
+            wi += 0.5 * (f_int_old[n, k] + f_int_new[n, k]) * (x_new[n, k] - x_old[n, k])
+            vb = 0.5 * (v_old[n, k] + v_new[n, k])
+            vr = ref_a[k] + ref_b[k] * x_old[n, k]
+            wd += alpha * dt * m * (vb - vr) * vb
+            ke += 0.5 * m * v_new[n, k] * v_new[n, k]
+            dv = v_new[n, k] - (ref_a[k] + ref_b[k] * x_new[n, k])
+            kf += 0.5 * m * dv * dv
+    return wi, wd, ke, kf
+
+
+@contextmanager
+def _threads_for(n_elements: int, threshold: int):
+    """Run the kernels on one thread for small meshes (see PARALLEL_MIN_ELEMENTS)."""
+    nt = numba.get_num_threads()
+    if nt > 1 and n_elements < threshold:
+        numba.set_num_threads(1)
+        try:
+            yield
+        finally:
+            numba.set_num_threads(nt)
+    else:
+        yield
 
 
 @dataclass
@@ -108,12 +192,17 @@ class FemSystem:
                  walls: Walls | None = None, damping: float = 0.0, mass_scaling: float = 1.0,
                  target_dt: float = 0.0, dt_safety: float = 0.8, dt_update_every: int = 100,
                  cell_strain_rate: float = 0.0, regularization: float = 1e-4,
-                 locking_reference: bool = False):
+                 locking_reference: bool = False, damping_reference: str = "absolute",
+                 parallel_min_elements: int = PARALLEL_MIN_ELEMENTS):
         self.mesh = mesh
         self.material = material
         self.contact = contact or ContactSettings()
         self.walls = walls or Walls()
         self.damping = float(damping)
+        if damping_reference not in ("absolute", "affine"):
+            raise ScenarioError(f"solver.damping_reference: 'absolute' or 'affine' (got {damping_reference!r})")
+        self.damping_reference = damping_reference
+        self.parallel_min_elements = int(parallel_min_elements)
         self.dt_safety = float(dt_safety)
         self.dt_update_every = int(dt_update_every)
         self.periodic = mesh.cell is not None
@@ -164,6 +253,11 @@ class FemSystem:
         self.slot_a = np.zeros((NB, C.MAX_SLOTS), dtype=np.int64)
         self.slot_b = np.zeros((NB, C.MAX_SLOTS), dtype=np.int64)
         self.slot_rec = np.zeros((NB, C.MAX_SLOTS, C.NCOL))
+        # spare slot buffers written by _evaluate and swapped in by _commit (no per-step
+        # allocation of the (NB, MAX_SLOTS, NCOL) records): copy slot_* to keep them
+        self._spare = (np.empty((NB, C.MAX_SLOTS), dtype=np.int64), np.empty((NB, C.MAX_SLOTS), dtype=np.int64),
+                       np.empty((NB, C.MAX_SLOTS), dtype=np.int64), np.empty((NB, C.MAX_SLOTS, C.NCOL)))
+        self.kinetic_fluctuation = 0.0
         self.f_int = np.zeros((P, 2))
         self.f_con = np.zeros((P, 2))
         self.wall_force = np.zeros((W, 2))
@@ -177,7 +271,8 @@ class FemSystem:
                        fe=np.zeros((Ne, 3, 2)), gx=np.zeros((Ne, 3, 2)), Ae=np.zeros(Ne), we=np.zeros(Ne),
                        bbox=np.zeros((mesh.n_particles, 7)))
         self._prony_dt = -1.0
-        self._evaluate(self.x, self.x, 0.0, np.zeros((W, 2)))
+        with _threads_for(Ne, self.parallel_min_elements):
+            self._evaluate(self.x, self.x, 0.0, np.zeros((W, 2)))
         self._commit()
         self.initial_energy = self.stored + self.contact_energy  # e.g. walls placed inside a particle
 
@@ -216,6 +311,10 @@ class FemSystem:
     def _evaluate(self, x: np.ndarray, x_prev: np.ndarray, dt: float, wall_disp: np.ndarray,
                   dcell: np.ndarray | None = None):
         """Internal and contact forces at x (trial: histories go to the work arrays)."""
+        with _threads_for(self.tri.shape[0], self.parallel_min_elements):
+            return self._evaluate_kernels(x, x_prev, dt, wall_disp, dcell)
+
+    def _evaluate_kernels(self, x, x_prev, dt, wall_disp, dcell):
         w = self._w
         m = self.material
         ge, gc, ke, kc = self._prony(dt)
@@ -231,11 +330,7 @@ class FemSystem:
         mesh = self.mesh
         C.bounding_boxes(x, mesh.boundary_nodes, mesh.boundary_ptr, w["bbox"])
         ptr, master, shift = C.broad_phase(w["bbox"], self.margin, self.periodic, self.cell[0], self.cell[1])
-        NB = mesh.boundary_nodes.size
-        code = np.empty((NB, C.MAX_SLOTS), dtype=np.int64)
-        na = np.zeros((NB, C.MAX_SLOTS), dtype=np.int64)
-        nb = np.zeros((NB, C.MAX_SLOTS), dtype=np.int64)
-        rec = np.zeros((NB, C.MAX_SLOTS, C.NCOL))
+        code, na, nb, rec = self._spare
         old_ft = self.slot_rec[:, :, C.C_FT]
         over = C.narrow_phase(x, x_prev, mesh.boundary_nodes, mesh.boundary_ptr, self.bnd_particle, self.l0,
                               w["bbox"], ptr, master, shift, self.cell[0], self.cell[1],
@@ -243,7 +338,7 @@ class FemSystem:
                               self.wall_point,
                               self.walls.normal, wall_disp, self.eps_n, self.eps_t, self.contact.friction,
                               self.contact.wall_friction, self.margin, self.max_depth, self.slot_code,
-                              np.ascontiguousarray(old_ft), code, na, nb, rec)
+                              old_ft, code, na, nb, rec)
         if over > 0:
             raise SimulationError(f"step {self.step}: {over} boundary nodes touch more than {C.MAX_SLOTS} "
                                   "bodies at once: refine the mesh (mesh.n_triangles)")
@@ -272,7 +367,9 @@ class FemSystem:
         self.f_int, self.f_con = t["f_int"], t["f_con"]
         self.wall_force, self.cell_force = t["wall_force"], t["cell_force"]
         self.stored, self.contact_energy = t["stored"], t["e_con"]
-        self.slot_code, self.slot_a, self.slot_b, self.slot_rec = t["code"], t["na"], t["nb"], t["rec"]
+        if t["code"] is not self.slot_code:  # swap the spare buffers in
+            self._spare = (self.slot_code, self.slot_a, self.slot_b, self.slot_rec)
+            self.slot_code, self.slot_a, self.slot_b, self.slot_rec = t["code"], t["na"], t["nb"], t["rec"]
         self.energy["frictional"] += t["dfric"]
 
     def _work_increment(self, x_old, f_int_old, wall_force_old, wall_disp, cell_force_old, dcell):
@@ -309,30 +406,79 @@ class FemSystem:
         return d
 
     # ------------------------------------------------------------------ explicit
+    def reference_velocity(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """(a, b) of the damping reference field v_ref[n, k] = a[k] + b[k] x[n, k].
+
+        ``absolute``: zero (damping of the absolute velocity, C = alpha M).  ``affine``: the
+        homogeneous deformation imposed by the boundaries -- along each axis with two
+        opposite walls the velocity interpolated linearly between them, in a periodic cell
+        x_k (dL_k/dt)/L_k.  Damping the absolute velocity resists the imposed affine flow
+        itself: a drag body force alpha rho v whose resultant on a box compressed at wall
+        speed V is alpha rho phi V H / 2 per unit width, proportional to V (at the neo-Hookean
+        study's alpha = 35 1/s with mass scaling it exceeds the stress at jamming, so the
+        stress-packing curve depends on the wall speed).  The affine flow of a box
+        compressed at constant wall speed has zero acceleration, so damping only the
+        departure from it removes the kinetic energy of the non-affine motion
+        (rearrangements, vibrations) without a rate-dependent stress."""
+        a = np.zeros(2)
+        b = np.zeros(2)
+        if self.damping_reference != "affine" or dt <= 0.0:
+            return a, b
+        if self.periodic:
+            r = self.cell_strain_rate
+            if r > 0.0:
+                L1 = self.cell_at(self.time + dt)
+                b[:] = (L1 - self.cell) / (dt * self.cell)
+            return a, b
+        n = self.walls.normal
+        for k in range(2):
+            sel = np.nonzero(np.abs(n[:, k]) > 0.5)[0]
+            if sel.size < 2:
+                continue
+            lo = sel[np.argmin(self.wall_point[sel, k])]
+            hi = sel[np.argmax(self.wall_point[sel, k])]
+            x0, x1 = self.wall_point[lo, k], self.wall_point[hi, k]
+            if x1 <= x0:
+                continue
+            v0, v1 = self.walls.velocity[lo, k], self.walls.velocity[hi, k]
+            b[k] = (v1 - v0) / (x1 - x0)
+            a[k] = v0 - b[k] * x0
+        return a, b
+
     def explicit_step(self):
         """One central-difference step (see the module docstring)."""
+        with _threads_for(self.tri.shape[0], self.parallel_min_elements):
+            self._explicit_step()
+
+    def _explicit_step(self):
         if self.dt == 0.0 or (self.dt_update_every > 0 and self.step % self.dt_update_every == 0):
             self.dt = self.stable_dt()
         dt = self.dt
         a = self.damping
-        m = self.mass[:, None]
+        ra, rb = self.reference_velocity(dt)
         v_old = self.v
-        v_new = ((1.0 - 0.5 * a * dt) * v_old + dt * (self.f_con - self.f_int) / m) / (1.0 + 0.5 * a * dt)
         x_old = self.x
-        self.x = x_old + dt * v_new
+        v_new = np.empty_like(v_old)
+        x_new = np.empty_like(x_old)
+        explicit_update(x_old, v_old, self.f_int, self.f_con, self.mass, dt, a, ra, rb, x_new, v_new)
+        self.x = x_new
         wall_disp = self._move_walls(dt)
         cell_old = self.cell
         self.cell = self.cell_at(self.time + dt)
         fi, fw, fc = self.f_int, self.wall_force, self.cell_force
         self._evaluate(self.x, x_old, dt, wall_disp, self.cell - cell_old)
         self.v = v_new
-        vbar = 0.5 * (v_old + v_new)
-        self.energy["damping"] += a * dt * float(np.sum(m * vbar * vbar))
         self._commit()
-        self._work_increment(x_old, fi, fw, wall_disp, fc, self.cell - cell_old)
+        t = self._trial
+        wi, wd, ke, kf = step_energies(x_old, x_new, v_old, v_new, fi, t["f_int"], self.mass, dt, a, ra, rb)
+        self.energy["damping"] += wd
+        self.energy["internal_work"] += wi
+        dcell = self.cell - cell_old
+        self.energy["external"] += -0.5 * float(np.sum((fw + t["wall_force"]) * wall_disp))
+        self.energy["external"] += 0.5 * float(np.sum((fc + t["cell_force"]) * dcell))
+        self.kinetic_fluctuation = kf
         self.time += dt
         self.step += 1
-        ke = self.kinetic_energy()
         if not np.isfinite(ke) or not np.isfinite(self.stored):
             raise SimulationError(f"step {self.step}: the explicit solution diverged (non-finite energy); "
                                   "lower solver.dt_safety or raise the damping")
@@ -343,6 +489,10 @@ class FemSystem:
     # ------------------------------------------------------------------ implicit
     def implicit_step(self, dt: float, max_iter: int = 40, tol: float = 1e-7, max_cuts: int = 8):
         """One quasi-static load step of duration dt (cut in halves on non-convergence)."""
+        with _threads_for(self.tri.shape[0], self.parallel_min_elements):
+            self._implicit_step(dt, max_iter, tol, max_cuts)
+
+    def _implicit_step(self, dt: float, max_iter: int, tol: float, max_cuts: int):
         remaining = dt
         cuts = 0
         h = dt
@@ -495,6 +645,7 @@ class FemSystem:
         e["stored"] = self.stored
         e["contact"] = self.contact_energy
         e["kinetic"] = self.kinetic_energy()
+        e["kinetic_fluctuation"] = self.kinetic_fluctuation  # relative to the damping reference field
         e["viscous"] = e["internal_work"] - self.stored
         e["balance_error"] = e["external"] + self.initial_energy - (e["internal_work"] + e["contact"] + e["kinetic"]
                                                                     + e["frictional"] + e["damping"])
