@@ -139,7 +139,7 @@ def test_tangent_matches_finite_differences_of_forces():
     x = m.points @ np.array([[1.05, 0.1], [0.0, 0.92]]).T + 1e-4 * rng.standard_normal(m.points.shape)
     dt = 0.01
     from grainpress.fem.elements import tangent_coo
-    t = s._evaluate(x, x, dt, NO_WALL)
+    s._evaluate(x, x, dt, NO_WALL)  # fills the work arrays the tangent reads
     ge, gc, ke, kc = s._prony(dt)
     w = s._w
     r, c, v = tangent_coo(x, s.tri, s.grad0, s.A0, s.V0, s.node_ptr, s.node_elem, s.node_local, s.mat, mat.g, ge,

@@ -1,5 +1,5 @@
-"""Analysis of DEM results: pure functions of NumPy arrays, of a DEM snapshot dict (the
-layout in :mod:`grainpress.engine`) or of a time series (dict of 1D arrays).
+"""Analysis of DEM and FEM results: pure functions of NumPy arrays, of a snapshot dict (the
+layouts in :mod:`grainpress.engine`) or of a time series (dict of 1D arrays).
 
 Nothing here runs a simulation, imports an engine, or modifies its inputs.
 
@@ -21,6 +21,15 @@ layers       layer void ratios and strains (bonded study eq. 17), layer stresses
 mls          moving-least-squares reproducing-kernel strain field (bonded study 2.4)
 bonds        bond counts, bond positions and their histogram along the axis, E_oed
 series       characteristic points of curves: peak, zero-slope points, stress drops
+
+Deformable-particle (2D FEM) studies, imported as modules (their names would clash with
+the DEM ones above):
+
+compaction2d   neo-Hookean compaction: wall stress vs packing fraction, jamming point,
+               power-law fits, stress pdf and C_v, coordination, loading-unloading,
+               non-affine displacements
+viscoelastic   viscoelastic lattices: normalised force, energy ratio, two-regime fit,
+               porosity model, critical strain, recovery, triaxiality, Poisson's ratio
 """
 
 from grainpress.analysis._checks import AnalysisError
