@@ -89,3 +89,35 @@ def test_runner_writes_bonds_for_paraview(tmp_path):
     assert res.status == "complete"
     assert any(p.name.startswith("bonds_") and p.suffix == ".vtu" for p in (tmp_path / "r" / "vtk").iterdir())
     assert (tmp_path / "r" / "stress_strain.png").exists()
+
+
+def _push_bonded_pair(engine, overlap):
+    """Move the second particle of bond 0 along the branch so that the pair overlaps by
+    ``overlap`` of the smaller radius."""
+    p = engine.sim.particles
+    a, b = engine.bonds._idx[0]
+    d = p.position[b] - p.position[a]
+    target = p.radius[a] + p.radius[b] - overlap * min(p.radius[a], p.radius[b])
+    p.position[b] = p.position[a] + d / np.linalg.norm(d) * target
+
+
+def test_max_overlap_reaches_the_blow_up_check():
+    """``loading.max_overlap`` is the engine's overlap limit: the DPB05 examples showed that the
+    linear Table I contacts reach the 25 % default physically (~90 MPa at porosity 0.5), so a
+    scenario must be able to set it.  A bonded pair pushed to an overlap of 10 % of the smaller
+    radius must pass the default limit and stop a run whose limit is 5 %, with the message."""
+    from grainpress.errors import SimulationError
+
+    with pytest.raises(ScenarioError, match="loading.max_overlap"):
+        scenario_from_dict({"kind": "bonded", "loading": {"max_overlap": 0.0}})
+    d = small("dpb")
+    a = scenario_from_dict(d).build()
+    assert a.sim.max_overlap == 0.25
+    _push_bonded_pair(a, 0.10)
+    assert a.advance(1) == 1
+    d["loading"]["max_overlap"] = 0.05
+    b = scenario_from_dict(d).build()
+    assert b.sim.max_overlap == 0.05
+    _push_bonded_pair(b, 0.10)
+    with pytest.raises(SimulationError, match=r"overlap by \d+\.\d% of the smaller radius \(limit 5%\)"):
+        b.advance(1)

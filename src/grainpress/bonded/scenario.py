@@ -10,7 +10,10 @@ brittle parallel bond + contact bond, DPB = damage parallel bond; :mod:`grainpre
 Loading: the top platen, first brought to the top of the highest micro-particle (which
 defines ``H0``), moves down at ``strain_rate x H0``, the bottom platen and the
 cylinder are fixed; local damping ``delta`` or viscous ``beta_n = beta_s`` as the
-scenario says; no gravity.
+scenario says; no gravity.  ``loading.max_overlap`` (default 0.25 of the smaller radius) is
+the simulation's blow-up limit; with the linear Table I contacts the overlaps grow with
+the stress and reach it physically in dense specimens (porosity 0.5: at ~5 % strain and
+~90 MPa, where the bonds start to fail), so large-strain runs of those need a larger one.
 
 Observables (``record``): nominal axial strain ``dz/H0``, top and bottom platen stresses
 (``F_z / (pi R^2)``, compression positive), radial stress (sum of the particle-cylinder
@@ -103,6 +106,9 @@ class LoadingSpec(Model):
     viscous_damping: float = Field(0.0, ge=0.0, lt=1.0, description="beta_n = beta_s, fraction of critical [-]")
     dt_safety: float = Field(0.5, gt=0.0, le=1.0, description="time step over the bonded critical one sqrt(m / sum k) (leapfrog limit ~1.4) [-]")
     density_scaling: float = Field(1.0, ge=1.0, description="mass scaling (quasi-static acceleration; 1 = none) [-]")
+    max_overlap: float = Field(0.25, gt=0.0, le=1.0, description="pair/wall overlap over the smaller radius that stops the run as a "
+                               "blow-up [-]; with the linear Table I contacts the overlaps grow with the stress (porosity 0.5: "
+                               "~0.2 at the ~90 MPa where bonds start to fail), so large-strain runs of dense specimens need more")
 
 
 class BondedScenario(Model):
@@ -172,7 +178,7 @@ class BondedEngine:
         mat = Material(kn=m.kn, ks=m.ks, friction=m.friction, beta_n=ld.viscous_damping, beta_s=ld.viscous_damping)
         gap = sc.bonds.gap * 0.5 * (sc.specimen.d_min + sc.specimen.d_max)
         self.sim, self.bonds = bonded_simulation(p, [mat], sc.bonds.params(), gap=gap, dt_safety=ld.dt_safety, walls=walls,
-                                                 local_damping=ld.local_damping)
+                                                 local_damping=ld.local_damping, max_overlap=ld.max_overlap)
         self.kw_lat = m.wall_kn
         self.c_std, self.c_mech = spm.coordination_numbers(self.bonds._idx, p.n)
         self._end_steps = int(math.ceil(ld.final_strain / (ld.strain_rate * self.sim.dt) - 1e-9))
