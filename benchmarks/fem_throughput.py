@@ -27,7 +27,8 @@ case-specific results.  Usage::
 The box case damps the velocity relative to the affine wall-driven flow by default and
 reads the quasi-static comparison on the bottom (fixed) wall; ``cpu_s`` and
 ``ns_per_element_step_cpu`` (process CPU time) accompany the wall times because the
-machine is shared (validation/fem_engine.md).
+machine is shared (validation/fem_engine.md); the box case also reports the 1-minute load
+average before and after its timed loop (``loadavg_1min_start``, ``loadavg_1min_end``).
 
 ``--max-steps N`` stops the box case after N steps and adds ``estimated_total_steps``
 and ``estimated_wall_s`` (extrapolated at the current step size; ``completed`` false).
@@ -37,6 +38,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 import numba
@@ -127,6 +129,7 @@ def box_case(reduced: bool, threads: int, velocity: float = 0.035, max_steps: in
     eng = scenario_from_dict(sc).build()
     build_s = time.perf_counter() - t0
     eng.advance(1)  # compile outside the timing
+    load0 = os.getloadavg()[0]  # the machine is shared: report the load with the timing
     t0 = time.perf_counter()
     c0 = time.process_time()
     qmax = 0.0
@@ -156,7 +159,8 @@ def box_case(reduced: bool, threads: int, velocity: float = 0.035, max_steps: in
            "max_fluctuating_kinetic_over_stored_above_jamming": qfmax,
            "damping_reference": s.damping_reference, "mass_scaling": sc["solver"]["mass_scaling"], "dt": s.dt, "target_dt": sc["solver"]["target_dt"],
            "energy_balance_error_rel": eng.summary()["energy_balance_error"] / eng.summary()["energy_external"],
-           "build_s": build_s, "completed": bool(eng.finished)}
+           "build_s": build_s, "completed": bool(eng.finished),
+           "loadavg_1min_start": load0, "loadavg_1min_end": os.getloadavg()[0]}
     if not eng.finished:  # stopped by --max-steps: extrapolate at the current step size
         phi0 = sc["geometry"]["packing_fraction"]
         target = eng.scenario.loading.target_packing_fraction

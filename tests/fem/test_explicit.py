@@ -107,6 +107,35 @@ def test_threads_give_bitwise_identical_results():
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
 
 
+def test_threads_bitwise_identical_with_particle_contacts():
+    """Two disks pressed together between plates, slightly offset sideways so that the
+    frictional particle-particle contact slides: the parallel narrow phase (closest master
+    segment, stick/slip history) and the reuse of the slot buffers (only slots that held a
+    contact are zeroed) give bitwise the same state on 1 and 2 threads.  The assertion on
+    particle-particle slots makes sure the path under test is really exercised."""
+    def run():
+        m = assemble_disks(np.array([[0.0, -R], [0.3 * R, R * 0.999]]), np.array([R, R]), 100)
+        walls = Walls(np.array([[0, -2 * R], [0, 2 * R]]), np.array([[0, 1.0], [0, -1.0]]),
+                      np.array([[0, 0.0], [0, -0.5]]))
+        s = FemSystem(m, Material(1e6, 0.45), ContactSettings(friction=0.3, wall_friction=0.3), walls,
+                      damping=50.0, parallel_min_elements=0)
+        npp = 0
+        for _ in range(300):
+            s.explicit_step()
+            npp = max(npp, int(np.sum(s.slot_code >= 0)))
+        return s.x.copy(), s.wall_force.copy(), s.slot_rec.copy(), s.slot_code.copy(), npp
+    numba.set_num_threads(1)
+    a = run()
+    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    try:
+        b = run()
+    finally:
+        numba.set_num_threads(1)
+    assert a[4] > 0  # particle-particle contact slots were active
+    for u, w in zip(a[:4], b[:4]):
+        assert np.array_equal(u, w)
+
+
 def test_blow_up_is_reported():
     m = assemble_disks(np.array([[0.0, 0.0]]), np.array([R]), 50)
     walls = Walls(np.array([[0, -R], [0, R]]), np.array([[0, 1.0], [0, -1.0]]), np.array([[0, 0.0], [0, -0.2]]))

@@ -301,13 +301,19 @@ def narrow_phase(x, x_prev, boundary_nodes, boundary_ptr, bnd_particle, l0, bbox
 
     old_code/old_ft: previous slots (tangential history); code (NB,S) int64 master code
     (particle q and image shift s: q*9 + s; wall w: -(w+1); empty slot: -2**62),
-    node_a/node_b (NB,S) master segment nodes, rec (NB,S,NCOL).
+    node_a/node_b (NB,S) master segment nodes, rec (NB,S,NCOL).  On entry the output
+    buffers must hold a valid slot table (e.g. from an earlier call, or all slots EMPTY
+    with zero records): only the slots that held a contact are zeroed when they fall
+    empty, instead of rewriting all NB * S records every step.
     Returns the number of slave nodes whose slots overflowed."""
     NB = boundary_nodes.size
     nw = wall_point.shape[0]
     overflow = np.zeros(NB, dtype=np.int64)
     for s_ in prange(NB):
+        used = 0  # bit k: slot k of this buffer held a contact (the others are already zero)
         for k in range(code.shape[1]):
+            if code[s_, k] != -(2 ** 62):
+                used |= 1 << k
             code[s_, k] = -(2 ** 62)
         node = boundary_nodes[s_]
         p = bnd_particle[s_]
@@ -434,10 +440,11 @@ def narrow_phase(x, x_prev, boundary_nodes, boundary_ptr, bnd_particle, l0, bbox
             r[C_STICK] = stick
             nslot += 1
         for k in range(nslot, code.shape[1]):  # unused slots hold zeros (no stale records)
-            node_a[s_, k] = 0
-            node_b[s_, k] = 0
-            for c2 in range(rec.shape[2]):
-                rec[s_, k, c2] = 0.0
+            if used & (1 << k):  # empty slots of the buffer are zero already: rewrite only used ones
+                node_a[s_, k] = 0
+                node_b[s_, k] = 0
+                for c2 in range(rec.shape[2]):
+                    rec[s_, k, c2] = 0.0
     return overflow.sum()
 
 

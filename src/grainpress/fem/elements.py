@@ -195,9 +195,6 @@ def internal_forces(x, tri, grad0, A0, V0, node_ptr, node_elem, node_local, mat,
         if J > 0.0:
             we[e] = w * A0[e]
             Ae[e] = J * A0[e]
-            for a in range(3):
-                fe[e, a, 0] = A0[e] * (stress[e, 0] * gx[e, a, 0] + stress[e, 2] * gx[e, a, 1])
-                fe[e, a, 1] = A0[e] * (stress[e, 2] * gx[e, a, 0] + stress[e, 1] * gx[e, a, 1])
     for e in range(E):
         if Je[e] <= 0.0:
             return 0.0, e
@@ -219,9 +216,11 @@ def internal_forces(x, tri, grad0, A0, V0, node_ptr, node_elem, node_local, mat,
             p, u, dp, t0 = _node_vol(Je[e], mat, k[:0], ke[:0], kc[:0], QH_old[0, :0], 0.0, QH_new[0, :0])
             pb = p
             we[e] += u * A0[e]
+        # element forces, deviatoric (Kirchhoff stress still in stress[e]) + pressure part,
+        # written once here (not stored in the first pass and updated: less memory traffic)
         for a in range(3):
-            fe[e, a, 0] += Ae[e] * pb * gx[e, a, 0]
-            fe[e, a, 1] += Ae[e] * pb * gx[e, a, 1]
+            fe[e, a, 0] = A0[e] * (stress[e, 0] * gx[e, a, 0] + stress[e, 2] * gx[e, a, 1]) + Ae[e] * pb * gx[e, a, 0]
+            fe[e, a, 1] = A0[e] * (stress[e, 2] * gx[e, a, 0] + stress[e, 1] * gx[e, a, 1]) + Ae[e] * pb * gx[e, a, 1]
         J = Je[e]
         stress[e, 0] = stress[e, 0] / J + pb
         stress[e, 1] = stress[e, 1] / J + pb

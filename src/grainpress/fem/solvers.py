@@ -255,8 +255,9 @@ class FemSystem:
         self.slot_rec = np.zeros((NB, C.MAX_SLOTS, C.NCOL))
         # spare slot buffers written by _evaluate and swapped in by _commit (no per-step
         # allocation of the (NB, MAX_SLOTS, NCOL) records): copy slot_* to keep them
-        self._spare = (np.empty((NB, C.MAX_SLOTS), dtype=np.int64), np.empty((NB, C.MAX_SLOTS), dtype=np.int64),
-                       np.empty((NB, C.MAX_SLOTS), dtype=np.int64), np.empty((NB, C.MAX_SLOTS, C.NCOL)))
+        # (a valid empty table: narrow_phase zeroes only the slots that held a contact)
+        self._spare = (np.full((NB, C.MAX_SLOTS), C.EMPTY, dtype=np.int64), np.zeros((NB, C.MAX_SLOTS), dtype=np.int64),
+                       np.zeros((NB, C.MAX_SLOTS), dtype=np.int64), np.zeros((NB, C.MAX_SLOTS, C.NCOL)))
         self.kinetic_fluctuation = 0.0
         self.f_int = np.zeros((P, 2))
         self.f_con = np.zeros((P, 2))
@@ -360,10 +361,12 @@ class FemSystem:
     def _commit(self):
         t = self._trial
         w = self._w
-        self.Qd[...] = w["Qd"]
-        self.S[...] = w["S"]
-        self.QH[...] = w["QH"]
-        self.tH[...] = w["tH"]
+        # swap the history buffers instead of copying them (the next evaluation overwrites
+        # every entry of the work arrays it reads back; copy them to keep them)
+        self.Qd, w["Qd"] = w["Qd"], self.Qd
+        self.S, w["S"] = w["S"], self.S
+        self.QH, w["QH"] = w["QH"], self.QH
+        self.tH, w["tH"] = w["tH"], self.tH
         self.f_int, self.f_con = t["f_int"], t["f_con"]
         self.wall_force, self.cell_force = t["wall_force"], t["cell_force"]
         self.stored, self.contact_energy = t["stored"], t["e_con"]
