@@ -42,8 +42,16 @@ Table 1).  Friction ``mu`` of a pair is the smaller of the two (YADE, PFC).
 
 Force ON a FROM b: ``F_a = -f_n n + f_t (+ c_s v_t)``; on b: ``-F_a``.
 Torques: ``T_a = l_a n x F_t``, ``T_b = l_b n x F_t``, so the angular momentum about any
-point is conserved exactly.  The kernel stores, per pair, ``F_a`` (3), ``n x F_t`` (3) and
-``delta/2`` and a sliding flag in ``out`` (M, 8) and the particle gather applies them.
+point is conserved exactly.
+
+The kernel (:func:`contact_forces`) takes the pair list in chunks (fixed size, the unit of
+the energy and stress partial sums) and each chunk in blocks of ``_BLK`` pairs: a scalar
+pass gathers the touching pairs into a flat scratch block, the law above runs on the block
+without indexed access (vectorised), and a scalar pass in pair order writes the history
+back and adds forces and torques into the accumulators of the pair's contact domain (or,
+for snapshots, stores ``F_a``, ``n x F_t``, ``delta/2`` and the sliding flag per pair in
+``out``).  The tangential carry is computed exactly (``|f_t|`` kept by the rescale
+``sqrt(|f|^2/|f_proj|^2)``).
 """
 
 from __future__ import annotations
