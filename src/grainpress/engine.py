@@ -106,3 +106,16 @@ class Engine(Protocol):
 
     def figures(self, run_dir: Path) -> list[Path]:
         """Write the protocol's standard PNG figures into ``run_dir``; return their paths."""
+
+
+class SimulationClock:
+    """``step`` and ``time`` of an engine that drives one DEM simulation ``self.sim``
+    (shared by the dem, lab and bonded engines)."""
+
+    @property
+    def step(self) -> int:
+        return self.sim.step
+
+    @property
+    def time(self) -> float:
+        return self.sim.time

@@ -48,6 +48,7 @@ from pydantic import Field
 from ..dem.bonds import BondParams, bonded_simulation
 from ..dem.state import Material, Particles
 from ..dem.walls import CylinderWall, PlaneWall
+from ..engine import SimulationClock
 from ..errors import ScenarioError
 from ..scenario import Model, RunSettings
 from . import specimen as spm
@@ -149,7 +150,7 @@ def build_specimen(sc: BondedScenario) -> spm.BondedSpecimen:
     return spm.generate(np.random.default_rng(sc.run.seed), s.n_micro, s.porosity, s.macro_diameter, s.n_macro, **kw)
 
 
-class BondedEngine:
+class BondedEngine(SimulationClock):
     """The :class:`~grainpress.engine.Engine` of a :class:`BondedScenario`."""
 
     kind = "dem"
@@ -185,14 +186,6 @@ class BondedEngine:
         self._rows: list[tuple[float, ...]] = []
 
     # ----------------------------------------------------------------- contract
-    @property
-    def step(self) -> int:
-        return self.sim.step
-
-    @property
-    def time(self) -> float:
-        return self.sim.time
-
     @property
     def finished(self) -> bool:
         return self.sim.step >= self._end_steps

@@ -47,6 +47,7 @@ import numba
 import numpy as np
 from pydantic import Field, model_validator
 
+from ..engine import SimulationClock
 from ..errors import ScenarioError
 from ..scenario import Model, RunSettings
 from .packing import load_xyzr, place_random, random_radii
@@ -213,7 +214,7 @@ def _make_walls(sc: DemScenario) -> list:
     return walls
 
 
-class DemEngine:
+class DemEngine(SimulationClock):
     """The :class:`~grainpress.engine.Engine` of a :class:`DemScenario`."""
 
     kind = "dem"
@@ -267,14 +268,6 @@ class DemEngine:
         self._end_steps = int(math.ceil(end.duration / self.sim.dt - 1e-9)) if end.duration is not None else None
 
     # ----------------------------------------------------------------- contract
-    @property
-    def step(self) -> int:
-        return self.sim.step
-
-    @property
-    def time(self) -> float:
-        return self.sim.time
-
     @property
     def finished(self) -> bool:
         return self._finished

@@ -62,6 +62,7 @@ from pydantic import Field, model_validator
 
 from ..analysis import inertial_number, peak, rendulic_second_order_work, triaxial_stress_ratio, unstable_cones
 from ..dem import preparation as prep
+from ..engine import SimulationClock
 from ..errors import ScenarioError
 from ..scenario import Model, RunSettings
 from . import loading as ld
@@ -246,7 +247,7 @@ def _load_state_file(path: str) -> dict[str, Any]:
         return {k: (z[k].item() if z[k].ndim == 0 else z[k].copy()) for k in z.files}
 
 
-class LabEngine:
+class LabEngine(SimulationClock):
     """:class:`~grainpress.engine.Engine` of a :class:`LabScenario`."""
 
     kind = "dem"
@@ -323,14 +324,6 @@ class LabEngine:
             self.stage_start_time = sim.time
 
     # ---------------------------------------------------------------- contract
-    @property
-    def step(self) -> int:
-        return self.sim.step
-
-    @property
-    def time(self) -> float:
-        return self.sim.time
-
     @property
     def finished(self) -> bool:
         return self.stage_index >= len(self.stages)
