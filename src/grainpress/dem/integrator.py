@@ -4,8 +4,8 @@ One pass over the particles, in fixed chunks (the chunk sums are reduced in chun
 so the result does not depend on the number of threads).  For particle i at step n:
 
 1. ``F = F_ext + contact forces + wall forces``: the contact sums come from the domains
-   of :func:`grainpress.dem.laws.contact_forces` (their rows of ``facc``/``tacc``), added
-   in domain order; ``T`` likewise;
+   of :func:`grainpress.dem.laws.contact_forces` (the particle's rows of ``facc``/``tacc``,
+   ``rows[row_ptr[i]:row_ptr[i+1]]``), added in domain order; ``T`` likewise;
 2. ``F += m g``;
 3. Cundall's local non-viscous damping (Cundall 1987; PFC3D, YADE NewtonIntegrator),
    per component of force and torque: ``F_k -= delta_loc |F_k| sign(v_k)`` with ``v`` the
@@ -53,11 +53,11 @@ _NP = 12  # fixed columns of the particle kernel's partial sums
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _kick(v_old, f, inv_m, m, dt, dl):
+def _kick(v_old, f, inv_m, dt, dl):
     """Damped leapfrog kick of one component: new velocity ``v_{n+1/2}``, its on-step
     prediction ``v_{n+1/2} + a dt/2`` (what the next force evaluation uses for damping and
-    slip), local-damping dissipation ``damp * v_n dt`` and on-step kinetic energy
-    ``m v_n^2/2``."""
+    slip), the on-step velocity ``v_n`` and the local-damping force ``damp`` (its
+    dissipation is ``damp v_n dt``)."""
     damp = 0.0
     if dl > 0.0:
         v_est = v_old + 0.5 * dt * f * inv_m
@@ -67,15 +67,14 @@ def _kick(v_old, f, inv_m, m, dt, dl):
             damp = -dl * abs(f)
     acc = (f - damp) * inv_m
     v_new = v_old + acc * dt
-    vbar = 0.5 * (v_old + v_new)
-    return v_new, v_new + 0.5 * dt * acc, damp * vbar * dt, 0.5 * m * vbar * vbar
+    return v_new, v_new + 0.5 * dt * acc, 0.5 * (v_old + v_new), damp
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def advance_particles(
     pos, vel, angvel, vest, west, radius, mass, inertia, flags, material, kn_body, ks_body,
     force, torque, force_ext, torque_ext,
-    facc, tacc, dom_rows,
+    facc, tacc, row_ptr, rows,
     wtype, wpoint, wnormal, wradius, wvel, wrvel, wkn, wks, wkmode, wmu, wbn, wbs, westar, wgstar, whist,
     law, gravity, local_damping, dt, vel_grad, origin, ref_pos, ref_scale,
     chunk, partial, acc, wall_force, info,
@@ -87,7 +86,6 @@ def advance_particles(
     largest particle-wall overlap / radius, [3] its particle."""
     n = pos.shape[0]
     nw = wtype.shape[0]
-    nd = dom_rows.shape[0]
     nch = (n + chunk - 1) // chunk
     gx = gravity[0]
     gy = gravity[1]
@@ -121,17 +119,14 @@ def advance_particles(
             T0 = torque_ext[i, 0]
             T1 = torque_ext[i, 1]
             T2 = torque_ext[i, 2]
-            for d in range(nd):
-                if dom_rows[d, 0] > i:
-                    break  # first rows grow with d (empty domains hold 0, 0)
-                if i < dom_rows[d, 1]:
-                    r = dom_rows[d, 2] + i - dom_rows[d, 0]
-                    F0 += facc[r, 0]
-                    F1 += facc[r, 1]
-                    F2 += facc[r, 2]
-                    T0 += tacc[r, 0]
-                    T1 += tacc[r, 1]
-                    T2 += tacc[r, 2]
+            for q in range(row_ptr[i], row_ptr[i + 1]):
+                r = rows[q]
+                F0 += facc[r, 0]
+                F1 += facc[r, 1]
+                F2 += facc[r, 2]
+                T0 += tacc[r, 0]
+                T1 += tacc[r, 1]
+                T2 += tacc[r, 2]
             mi = mass[i]
             # walls
             for w in range(nw):
@@ -301,33 +296,23 @@ def advance_particles(
                 inv_m = 1.0 / mi
                 inv_i = 1.0 / inertia[i]
                 ii = inertia[i]
-                v_new, vest[i, 0], e_loc, e_k = _kick(vel[i, 0], F0, inv_m, mi, dt, dl)
-                s_grav += mi * gx * 0.5 * (vel[i, 0] + v_new) * dt
-                vel[i, 0] = v_new
-                s_loc += e_loc
-                s_kt += e_k
-                v_new, vest[i, 1], e_loc, e_k = _kick(vel[i, 1], F1, inv_m, mi, dt, dl)
-                s_grav += mi * gy * 0.5 * (vel[i, 1] + v_new) * dt
-                vel[i, 1] = v_new
-                s_loc += e_loc
-                s_kt += e_k
-                v_new, vest[i, 2], e_loc, e_k = _kick(vel[i, 2], F2, inv_m, mi, dt, dl)
-                s_grav += mi * gz * 0.5 * (vel[i, 2] + v_new) * dt
-                vel[i, 2] = v_new
-                s_loc += e_loc
-                s_kt += e_k
-                w_new, west[i, 0], e_loc, e_k = _kick(angvel[i, 0], T0, inv_i, ii, dt, dl)
-                angvel[i, 0] = w_new
-                s_loc += e_loc
-                s_kr += e_k
-                w_new, west[i, 1], e_loc, e_k = _kick(angvel[i, 1], T1, inv_i, ii, dt, dl)
-                angvel[i, 1] = w_new
-                s_loc += e_loc
-                s_kr += e_k
-                w_new, west[i, 2], e_loc, e_k = _kick(angvel[i, 2], T2, inv_i, ii, dt, dl)
-                angvel[i, 2] = w_new
-                s_loc += e_loc
-                s_kr += e_k
+                v0, vest[i, 0], b0, h0 = _kick(vel[i, 0], F0, inv_m, dt, dl)
+                v1, vest[i, 1], b1, h1 = _kick(vel[i, 1], F1, inv_m, dt, dl)
+                v2, vest[i, 2], b2, h2 = _kick(vel[i, 2], F2, inv_m, dt, dl)
+                vel[i, 0] = v0
+                vel[i, 1] = v1
+                vel[i, 2] = v2
+                w0, west[i, 0], c0, k0 = _kick(angvel[i, 0], T0, inv_i, dt, dl)
+                w1, west[i, 1], c1, k1 = _kick(angvel[i, 1], T1, inv_i, dt, dl)
+                w2, west[i, 2], c2, k2 = _kick(angvel[i, 2], T2, inv_i, dt, dl)
+                angvel[i, 0] = w0
+                angvel[i, 1] = w1
+                angvel[i, 2] = w2
+                s_grav += mi * (gx * b0 + gy * b1 + gz * b2) * dt
+                s_kt += 0.5 * mi * (b0 * b0 + b1 * b1 + b2 * b2)
+                s_kr += 0.5 * ii * (c0 * c0 + c1 * c1 + c2 * c2)
+                if dl > 0.0:
+                    s_loc += (h0 * b0 + h1 * b1 + h2 * b2 + k0 * c0 + k1 * c1 + k2 * c2) * dt
             elif fl == 2:
                 for q in range(3):
                     vest[i, q] = vel[i, q]
@@ -335,19 +320,16 @@ def advance_particles(
                     s_kt += 0.5 * mi * vel[i, q] * vel[i, q]
                     s_kr += 0.5 * inertia[i] * angvel[i, q] * angvel[i, q]
             disp2 = 0.0
-            finite = True
             for q in range(3):
                 x = pos[i, q]
                 if fl != 1:
                     x = x + (vel[i, q] + vel_grad[q] * (x - origin[q])) * dt
                     pos[i, q] = x
-                if not np.isfinite(x):
-                    finite = False
                 u = x - (origin[q] + (ref_pos[i, q] - origin[q]) * ref_scale[q])
                 disp2 += u * u
             if disp2 > s_disp:
                 s_disp = disp2
-            if not finite and bad < 0:
+            if not np.isfinite(disp2) and bad < 0:  # a non-finite position makes disp2 so
                 bad = i
         partial[c, 0] = s_loc
         partial[c, 1] = s_grav

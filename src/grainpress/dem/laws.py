@@ -46,11 +46,14 @@ point is conserved exactly.
 
 The kernel (:func:`contact_forces`) takes the pair list in chunks (fixed size, the unit of
 the energy and stress partial sums) and each chunk in blocks of ``_BLK`` pairs: a scalar
-pass gathers the touching pairs into a flat scratch block, the law above runs on the block
-without indexed access (vectorised), and a scalar pass in pair order writes the history
-back and adds forces and torques into the accumulators of the pair's contact domain (or,
-for snapshots, stores ``F_a``, ``n x F_t``, ``delta/2`` and the sliding flag per pair in
-``out``).  The tangential carry is computed exactly (``|f_t|`` kept by the rescale
+pass gathers the particle data of the block's pairs into a flat scratch block (and lists
+the touching ones), the law above runs on every column of the block without indexed
+access (vectorised; the columns that do not touch are masked to zero, their history
+reset), and a scalar pass in pair order adds the touching pairs' forces and torques into
+the accumulators of the pair's contact domain (or, for snapshots, stores ``F_a``,
+``n x F_t``, ``delta/2`` and the sliding flag per pair in ``out``).  The stiffnesses and
+friction of a pair are computed once per pair list (:func:`pair_constants`).  The
+tangential carry is computed exactly (``|f_t|`` kept by the rescale
 ``sqrt(|f|^2/|f_proj|^2)``).
 """
 
@@ -72,6 +75,7 @@ ACC_CONTACTS = 5  # current number of touching pairs
 ACC_STRESS = 6  # 6 slots: Love-Weber sum f (x) d: xx yy zz yz xz xy [N m]
 N_CONTACT_ACC = 12
 _NO_SKIP = np.zeros(0, dtype=np.uint8)
+_NO_ROWS = np.zeros((0, 2), dtype=np.int64)
 
 
 def series(k1, k2):
@@ -79,27 +83,55 @@ def series(k1, k2):
     return 1.0 / (1.0 / np.asarray(k1, float) + 1.0 / np.asarray(k2, float))
 
 
-# scratch block of the pair kernel: field f of compacted pair q at blk[f * _BLK + q] (a flat
-# array with constant offsets, so that the compiler can prove the fields disjoint and vectorise)
-_BLK = 64  # pairs per block: the block (_NF x _BLK doubles, 30 KiB) stays in L1
-_D, _DIST2, _RA, _RB, _DV, _WA, _WB, _KN, _KT, _MU, _H, _CN, _CS, _DVE, _WEA, _WEB = (
-    0, 3, 4, 5, 6, 9, 12, 15, 16, 17, 18, 21, 22, 23, 26, 29)
-_F, _C, _HALF, _SLIP, _HNEW, _TA, _TB = 32, 35, 38, 39, 40, 43, 46
-_SUMS = 49  # fields summed over the pairs, in the order of the chunk's partial sums
-_DFRIC, _DVISC, _SCELL, _EN, _ET, _STRESS = 49, 50, 51, 52, 53, 54  # _STRESS: xx yy zz yz xz xy
-_NF = 60
+# scratch block of the pair kernel: field f of pair q of the block at blk[f * _BLK + q] (a
+# flat array with constant offsets, so that the compiler can prove the fields disjoint and
+# vectorise)
+_BLK = 64  # pairs per block: the block (_NF x _BLK doubles, 24 KiB) stays in L1
+_D, _DIST2, _RA, _RB, _DV, _WA, _WB, _TOUCH, _CN, _CS, _DVE, _WEA, _WEB = (
+    0, 3, 4, 5, 6, 9, 12, 15, 16, 17, 18, 21, 24)
+_F, _HALF, _SLIP, _TA, _TB, _C = 27, 30, 31, 32, 35, 38
+_KN, _KT, _MU, _H = 41, 42, 43, 44  # copied from the pair constants and the history
+_SUMS = 47  # fields summed over the pairs, in the order of the chunk's partial sums
+_DFRIC, _DVISC, _SCELL, _EN, _ET, _STRESS = 47, 48, 49, 50, 51, 52  # _STRESS: xx yy zz yz xz xy
+_NF = 58
+
+
+@njit(cache=True)
+def pair_constants(pairs, kn_body, ks_body, material, mu_tab, estar_tab, gstar_tab, hertz):
+    """Per-pair law constants (3, M), computed once per pair list: the normal and
+    tangential stiffness (linear: the bodies' springs in series; Hertz: ``2 E*`` and
+    ``8 G*``, to be scaled by ``sqrt(R* delta)``) and the friction coefficient."""
+    m = pairs.shape[0]
+    pc = np.empty((3, m))
+    for k in range(m):
+        a = pairs[k, 0]
+        b = pairs[k, 1]
+        ia = material[a]
+        ib = material[b]
+        if hertz:
+            pc[0, k] = 2.0 * estar_tab[ia, ib]
+            pc[1, k] = 8.0 * gstar_tab[ia, ib]
+        else:
+            ka = kn_body[a]
+            kb = kn_body[b]
+            pc[0, k] = ka * kb / (ka + kb)
+            ka = ks_body[a]
+            kb = ks_body[b]
+            pc[1, k] = ka * kb / (ka + kb)
+        pc[2, k] = mu_tab[ia, ib]
+    return pc
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _block_gather(lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab,
-                  betas_tab, estar_tab, gstar_tab, hertz, damped, per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2,
-                  hist, out, store, skip, blk, idx):
-    """Phase 1 (scalar, indexed loads): the touching pairs of lo..hi-1, compacted into the
-    columns of ``blk`` (pair index in ``idx``); the others get zero history (and zero
-    ``out`` rows).  Returns their number."""
+def _block_gather(lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, betan_tab, betas_tab, damped,
+                  per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, skip, blk, idx):
+    """Phase 1 (scalar, indexed loads): the particle data of pairs lo..hi-1 into the
+    columns of ``blk`` and the touching ones' columns into ``idx``.  Returns their
+    number."""
     nskip = skip.shape[0]
     cnt = 0
     for k in range(lo, hi):
+        q = k - lo
         a = pairs[k, 0]
         b = pairs[k, 1]
         d0 = pos[b, 0] - pos[a, 0]
@@ -124,12 +156,11 @@ def _block_gather(lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_
         rb = radius[b]
         rsum = ra + rb
         dist2 = d0 * d0 + d1 * d1 + d2 * d2
-        # branch-free compaction: every pair is written to slot cnt, which advances only
-        # for a touching one; the history (and ``out``) of the block is cleared after
-        # the loop and phase 3 writes it back for the touching pairs
         touch = dist2 < rsum * rsum and not (nskip > 0 and skip[k] != 0)
-        q = cnt
-        idx[q] = k
+        # branch-free compaction of the touching columns
+        idx[cnt] = q
+        cnt += 1 if touch else 0
+        blk[_TOUCH * _BLK + q] = 1.0 if touch else 0.0
         blk[_D * _BLK + q] = d0
         blk[(_D + 1) * _BLK + q] = d1
         blk[(_D + 2) * _BLK + q] = d2
@@ -142,21 +173,9 @@ def _block_gather(lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_
         for x in range(3):
             blk[(_WA + x) * _BLK + q] = angvel[a, x]
             blk[(_WB + x) * _BLK + q] = angvel[b, x]
-            blk[(_H + x) * _BLK + q] = hist[k, x]
-        ia = material[a]
-        ib = material[b]
-        blk[_MU * _BLK + q] = mu_tab[ia, ib]
-        if hertz:
-            blk[_KN * _BLK + q] = 2.0 * estar_tab[ia, ib]
-            blk[_KT * _BLK + q] = 8.0 * gstar_tab[ia, ib]
-        else:
-            ka = kn_body[a]
-            kb = kn_body[b]
-            blk[_KN * _BLK + q] = ka * kb / (ka + kb)
-            ka = ks_body[a]
-            kb = ks_body[b]
-            blk[_KT * _BLK + q] = ka * kb / (ka + kb)
         if damped:
+            ia = material[a]
+            ib = material[b]
             bn = betan_tab[ia, ib]
             bs = betas_tab[ia, ib]
             ma = mass[a]
@@ -170,20 +189,20 @@ def _block_gather(lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_
             for x in range(3):
                 blk[(_WEA + x) * _BLK + q] = west[a, x]
                 blk[(_WEB + x) * _BLK + q] = west[b, x]
-        cnt += 1 if touch else 0
-    hist[lo:hi] = 0.0
-    if store:
-        out[lo:hi] = 0.0
     return cnt
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _block_law(cnt, blk, hertz, damped, dt, g0, g1, g2):
+def _block_law(nb, blk, hertz, damped, dt, g0, g1, g2):
     """Phase 2 (no indexed access, branch-free: the compiler vectorises it): the contact
-    law of the module docstring on the ``cnt`` compacted pairs of ``blk``."""
+    law of the module docstring on the ``nb`` pairs lo.. of the block, reading the pair
+    constants ``pc`` and the history ``hist`` of pair lo + q directly and writing the new
+    history there.  Every column is computed; those that do not touch are masked to zero
+    (the history of a pair that does not touch is reset)."""
     cf = 2.0 / 3.0 if hertz else 1.0
     ce = 0.4 if hertz else 0.5
-    for q in range(cnt):
+    for q in range(nb):
+        touch = blk[_TOUCH * _BLK + q] > 0.0
         d0 = blk[_D * _BLK + q]
         d1 = blk[(_D + 1) * _BLK + q]
         d2 = blk[(_D + 2) * _BLK + q]
@@ -272,12 +291,15 @@ def _block_law(cnt, blk, hertz, damped, dt, g0, g1, g2):
         t0 = f0 + cs * vte0
         t1 = f1 + cs * vte1
         t2 = f2 + cs * vte2
-        blk[_HNEW * _BLK + q] = f0
-        blk[(_HNEW + 1) * _BLK + q] = f1
-        blk[(_HNEW + 2) * _BLK + q] = f2
-        blk[_F * _BLK + q] = -fn * n0 + t0
-        blk[(_F + 1) * _BLK + q] = -fn * n1 + t1
-        blk[(_F + 2) * _BLK + q] = -fn * n2 + t2
+        blk[_H * _BLK + q] = f0 if touch else 0.0
+        blk[(_H + 1) * _BLK + q] = f1 if touch else 0.0
+        blk[(_H + 2) * _BLK + q] = f2 if touch else 0.0
+        F0 = -fn * n0 + t0 if touch else 0.0
+        F1 = -fn * n1 + t1 if touch else 0.0
+        F2 = -fn * n2 + t2 if touch else 0.0
+        blk[_F * _BLK + q] = F0
+        blk[(_F + 1) * _BLK + q] = F1
+        blk[(_F + 2) * _BLK + q] = F2
         c0 = n1 * t2 - n2 * t1
         c1 = n2 * t0 - n0 * t2
         c2 = n0 * t1 - n1 * t0
@@ -294,13 +316,10 @@ def _block_law(cnt, blk, hertz, damped, dt, g0, g1, g2):
         blk[(_TB + 1) * _BLK + q] = lb * c1
         blk[(_TB + 2) * _BLK + q] = lb * c2
         blk[_SLIP * _BLK + q] = 1.0 if sliding else 0.0
-        blk[_EN * _BLK + q] = e_n
-        blk[_ET * _BLK + q] = e_t
-        blk[_DFRIC * _BLK + q] = d_fric
-        blk[_DVISC * _BLK + q] = (cn * vne * vne + cs * (vte0 * vte0 + vte1 * vte1 + vte2 * vte2)) * dt
-        F0 = blk[_F * _BLK + q]
-        F1 = blk[(_F + 1) * _BLK + q]
-        F2 = blk[(_F + 2) * _BLK + q]
+        blk[_EN * _BLK + q] = e_n if touch else 0.0
+        blk[_ET * _BLK + q] = e_t if touch else 0.0
+        blk[_DFRIC * _BLK + q] = d_fric if touch else 0.0
+        blk[_DVISC * _BLK + q] = (cn * vne * vne + cs * (vte0 * vte0 + vte1 * vte1 + vte2 * vte2)) * dt if touch else 0.0
         blk[_SCELL * _BLK + q] = (F0 * g0 * d0 + F1 * g1 * d1 + F2 * g2 * d2) * dt
         blk[_STRESS * _BLK + q] = -F0 * d0
         blk[(_STRESS + 1) * _BLK + q] = -F1 * d1
@@ -311,25 +330,25 @@ def _block_law(cnt, blk, hertz, damped, dt, g0, g1, g2):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"reassoc", "contract"})
-def _block_sums(cnt, blk, sums):
-    """Add the per-pair fields ``_SUMS..`` of the ``cnt`` pairs of ``blk`` into ``sums``
+def _block_sums(nb, blk, sums):
+    """Add the per-pair fields ``_SUMS..`` of the ``nb`` pairs of ``blk`` into ``sums``
     (reassociation lets the compiler vectorise the sums; the order is fixed by the
     block, so the result does not depend on the number of threads)."""
     for f in range(_NF - _SUMS):
         s = 0.0
         base = (_SUMS + f) * _BLK
-        for q in range(cnt):
+        for q in range(nb):
             s += blk[base + q]
         sums[f] += s
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab, betas_tab,
-           estar_tab, gstar_tab, law, per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, dt, hist, out, partial,
-           scatter, facc, tacc, row0, skip):
-    """Pairs lo..hi-1 in blocks of ``_BLK``: gather the touching pairs (phase 1), apply the
-    law (phase 2, vectorised), then in pair order store the history and the forces in
-    ``out`` or (``scatter``) add them into facc/tacc, and sum energies, the Love-Weber
+def _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
+           law, per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, dt, hist, out, partial,
+           scatter, facc, tacc, pair_rows, skip):
+    """Pairs lo..hi-1 in blocks of ``_BLK``: gather the particle data (phase 1), apply
+    the law (phase 2, vectorised), then in pair order add the touching pairs' forces into
+    facc/tacc (``scatter``) or store them in ``out``, and sum energies, the Love-Weber
     stress and the worst overlap (phase 3).  Pairs with ``skip[k]`` set (bonded pairs
     whose contact bond replaces the law, see :mod:`grainpress.dem.bonds`) are treated as
     not touching; an empty ``skip`` skips none."""
@@ -346,18 +365,29 @@ def _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_body
     n_touch = 0
     w_ratio = -1.0
     w_idx = -1
+    if store:
+        out[lo:hi] = 0.0
     for blo in range(lo, hi, _BLK):
-        cnt = _block_gather(blo, min(hi, blo + _BLK), pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body,
-                            material, mu_tab, betan_tab, betas_tab, estar_tab, gstar_tab, hertz, damped, per0, per1, per2,
-                            L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, hist, out, store, skip, blk, idx)
-        _block_law(cnt, blk, hertz, damped, dt, g0, g1, g2)
-        _block_sums(cnt, blk, sums)
+        nb = min(hi, blo + _BLK) - blo
+        cnt = _block_gather(blo, blo + nb, pairs, pos, vel, angvel, vest, west, radius, mass, material, betan_tab, betas_tab,
+                            damped, per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, skip, blk, idx)
+        for q in range(nb):
+            blk[_KN * _BLK + q] = pc[0, blo + q]
+            blk[_KT * _BLK + q] = pc[1, blo + q]
+            blk[_MU * _BLK + q] = pc[2, blo + q]
+            blk[_H * _BLK + q] = hist[blo + q, 0]
+            blk[(_H + 1) * _BLK + q] = hist[blo + q, 1]
+            blk[(_H + 2) * _BLK + q] = hist[blo + q, 2]
+        _block_law(nb, blk, hertz, damped, dt, g0, g1, g2)
+        for q in range(nb):
+            hist[blo + q, 0] = blk[_H * _BLK + q]
+            hist[blo + q, 1] = blk[(_H + 1) * _BLK + q]
+            hist[blo + q, 2] = blk[(_H + 2) * _BLK + q]
+        _block_sums(nb, blk, sums)
         n_touch += cnt
-        for q in range(cnt):
-            k = idx[q]
-            hist[k, 0] = blk[_HNEW * _BLK + q]
-            hist[k, 1] = blk[(_HNEW + 1) * _BLK + q]
-            hist[k, 2] = blk[(_HNEW + 2) * _BLK + q]
+        for t in range(cnt):
+            q = idx[t]
+            k = blo + q
             F0 = blk[_F * _BLK + q]
             F1 = blk[(_F + 1) * _BLK + q]
             F2 = blk[(_F + 2) * _BLK + q]
@@ -372,8 +402,8 @@ def _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_body
                 out[k, 6] = h
                 out[k, 7] = blk[_SLIP * _BLK + q]
             else:
-                a = pairs[k, 0] - row0
-                b = pairs[k, 1] - row0
+                a = pair_rows[k, 0]
+                b = pair_rows[k, 1]
                 facc[a, 0] += F0
                 facc[a, 1] += F1
                 facc[a, 2] += F2
@@ -414,81 +444,119 @@ def _reduce(nch, partial, acc, worst):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab, betas_tab,
-                       estar_tab, gstar_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc, skip):
+def _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
+                       law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc, skip):
     m = pairs.shape[0]
     nch = (m + chunk - 1) // chunk
     for c in prange(nch):
         lo = c * chunk
         hi = min(m, lo + chunk)
-        _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab, betas_tab,
-               estar_tab, gstar_tab, law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1], cell_size[2],
+        _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
+               law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1], cell_size[2],
                0.5 * cell_size[0], 0.5 * cell_size[1], 0.5 * cell_size[2], vel_grad[0], vel_grad[1], vel_grad[2], dt,
-               hist, out, partial, False, facc, tacc, 0, skip)
+               hist, out, partial, False, facc, tacc, _NO_ROWS, skip)
     return nch
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab, betas_tab,
-                      estar_tab, gstar_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc,
-                      skip, dom_chunk, dom_rows):
+def _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
+                      law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc,
+                      skip, dom_chunk, dom_off, pair_rows):
     """Domain d (chunks dom_chunk[d]..dom_chunk[d+1]-1) adds its pairs' forces, in pair
-    order, into its own accumulator rows: particle i (dom_rows[d, 0] <= i < dom_rows[d, 1])
-    at row dom_rows[d, 2] + i - dom_rows[d, 0] of facc/tacc, zeroed first.  Domains run in
-    parallel."""
+    order, into its own accumulator rows dom_off[d]..dom_off[d+1]-1 of facc/tacc (zeroed
+    first; pair k's two particles at rows pair_rows[k]).  Domains run in parallel."""
     m = pairs.shape[0]
     nd = dom_chunk.shape[0] - 1
     for d in prange(nd):
-        r0 = dom_rows[d, 0]
-        off = dom_rows[d, 2]
-        fa = facc[off:off + dom_rows[d, 1] - r0]
-        ta = tacc[off:off + dom_rows[d, 1] - r0]
-        fa[:] = 0.0
-        ta[:] = 0.0
+        facc[dom_off[d]:dom_off[d + 1]] = 0.0
+        tacc[dom_off[d]:dom_off[d + 1]] = 0.0
         for c in range(dom_chunk[d], dom_chunk[d + 1]):
             lo = c * chunk
             hi = min(m, lo + chunk)
-            _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab,
-                   betas_tab, estar_tab, gstar_tab, law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1],
+            _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
+                   betas_tab, law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1],
                    cell_size[2], 0.5 * cell_size[0], 0.5 * cell_size[1], 0.5 * cell_size[2], vel_grad[0], vel_grad[1],
-                   vel_grad[2], dt, hist, out, partial, True, fa, ta, r0, skip)
+                   vel_grad[2], dt, hist, out, partial, True, facc, tacc, pair_rows, skip)
     return (m + chunk - 1) // chunk
 
 
-def domain_split(pairs, chunk, n_domains):
+@njit(cache=True)
+def _domain_rows(pairs, dom_chunk, chunk, n):
+    """Accumulator rows of the contact domains: each domain gives every particle its
+    pairs touch one row (in particle order, the domains' rows one after the other);
+    returns the domains' first rows (D+1,), each pair's two rows (M, 2), and per particle
+    its rows in domain order (CSR: ``ptr`` (n+1,), ``rows``)."""
+    m = pairs.shape[0]
+    nd = dom_chunk.shape[0] - 1
+    mark = np.full(n, -1, dtype=np.int64)
+    row_of = np.empty(n, dtype=np.int64)
+    count = np.zeros(n + 1, dtype=np.int64)
+    touched = np.empty(n, dtype=np.int64)
+    dom_off = np.zeros(nd + 1, dtype=np.int64)
+    pair_rows = np.empty((m, 2), dtype=np.int64)
+    # pass 1: rows of each domain, pair rows, and how many domains touch each particle
+    for d in range(nd):
+        lo = dom_chunk[d] * chunk
+        hi = min(m, dom_chunk[d + 1] * chunk)
+        t = 0
+        for k in range(lo, hi):
+            for s in range(2):
+                p = pairs[k, s]
+                if mark[p] != d:
+                    mark[p] = d
+                    touched[t] = p
+                    t += 1
+        part = np.sort(touched[:t])
+        for q in range(t):
+            row_of[part[q]] = dom_off[d] + q
+            count[part[q] + 1] += 1
+        dom_off[d + 1] = dom_off[d] + t
+        for k in range(lo, hi):
+            pair_rows[k, 0] = row_of[pairs[k, 0]]
+            pair_rows[k, 1] = row_of[pairs[k, 1]]
+    # pass 2: each particle's rows, in domain order (the rows of a domain grow with the
+    # particle, so one sweep over the domains' rows fills them in order)
+    ptr = np.cumsum(count)
+    fill = ptr[:n].copy()
+    rows = np.empty(dom_off[nd], dtype=np.int64)
+    mark[:] = -1
+    for d in range(nd):
+        lo = dom_chunk[d] * chunk
+        hi = min(m, dom_chunk[d + 1] * chunk)
+        for k in range(lo, hi):
+            for s in range(2):
+                p = pairs[k, s]
+                if mark[p] != d:
+                    mark[p] = d
+                    rows[fill[p]] = pair_rows[k, s]
+                    fill[p] += 1
+    return dom_off, pair_rows, ptr, rows
+
+
+def domain_split(pairs, chunk, n_domains, n):
     """Split the pair list into ``n_domains`` runs of whole chunks for
-    :func:`contact_forces`: returns ``(dom_chunk, dom_rows, rows)``: the chunk bounds of
-    each domain (D+1,), per domain the particle rows its pairs touch and where they start
-    in the accumulators, ``(first, end, offset)`` (D, 3), and the accumulator length.
-    Depends only on the pair list, the chunk and the number of domains, never on the
-    number of threads."""
+    :func:`contact_forces`: returns ``(dom_chunk, dom_off, pair_rows, ptr, rows)``: the
+    chunk bounds of each domain (D+1,) and the accumulator rows of :func:`_domain_rows`
+    (the accumulators need ``dom_off[-1]`` rows).  Depends only on the pair list, the
+    chunk and the number of domains, never on the number of threads."""
     m = pairs.shape[0]
     nch = (m + chunk - 1) // chunk
     dom_chunk = np.array([(d * nch) // n_domains for d in range(n_domains + 1)], dtype=np.int64)
-    dom_rows = np.zeros((n_domains, 3), dtype=np.int64)
-    rows = 0
-    for d in range(n_domains):
-        lo = dom_chunk[d] * chunk
-        hi = min(m, dom_chunk[d + 1] * chunk)
-        if hi > lo:
-            first, end = int(pairs[lo, 0]), int(pairs[lo:hi, 1].max()) + 1
-            dom_rows[d] = first, end, rows
-            rows += end - first
-    return dom_chunk, dom_rows, rows
+    return (dom_chunk,) + _domain_rows(pairs, dom_chunk, chunk, n)
 
 
 def contact_forces(
     pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material,
     mu_tab, betan_tab, betas_tab, estar_tab, gstar_tab, law,
     periodic, cell_size, vel_grad, dt,
-    hist, out, chunk, partial, acc, worst, facc, tacc, skip=None, domains=None,
+    hist, out, chunk, partial, acc, worst, facc, tacc, skip=None, domains=None, pc=None,
 ):
     """Forces of every pair; see the module docstring.
 
-    With ``domains = (dom_chunk, dom_rows)`` (from :func:`domain_split`): each domain adds
-    its pairs' forces and torques, in pair order, into its own accumulator rows of
-    ``facc``/``tacc`` (R, 3); the particle kernel adds ``F_ext`` and then the domains in
-    domain order.  Domains run in parallel, so the result depends on the number of
+    With ``domains = (dom_chunk, dom_off, pair_rows, ...)`` (from :func:`domain_split`):
+    each domain adds its pairs' forces and torques, in pair order, into its own
+    accumulator rows of ``facc``/``tacc`` (R, 3); the particle kernel adds ``F_ext`` and
+    then a particle's rows in domain order.  Domains run in parallel, so the result depends on the number of
     domains, never on the number of threads.  ``out`` is not written.
 
     Without ``domains`` (snapshots): per-pair results go to ``out`` (M, 8) (``F_a``, ``n x
@@ -496,16 +564,19 @@ def contact_forces(
 
     ``partial`` (>= nchunks rows) is scratch; per-chunk sums are added to ``acc`` in chunk
     order.  ``worst`` receives (largest delta/min(r_a, r_b), pair index).  ``skip`` (M,)
-    uint8 or None: pairs left out."""
+    uint8 or None: pairs left out.  ``pc``: the pairs' :func:`pair_constants` (computed
+    here if None)."""
     if skip is None or skip.shape[0] != pairs.shape[0]:
         skip = _NO_SKIP
+    if pc is None:
+        pc = pair_constants(pairs, kn_body, ks_body, material, mu_tab, estar_tab, gstar_tab, law == HERTZ)
     if domains is not None:
-        nch = _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab,
-                                betas_tab, estar_tab, gstar_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,
-                                facc, tacc, skip, domains[0], domains[1])
+        nch = _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
+                                betas_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,
+                                facc, tacc, skip, domains[0], domains[1], domains[2])
     else:
-        nch = _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material, mu_tab, betan_tab,
-                                 betas_tab, estar_tab, gstar_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,
+        nch = _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
+                                 betas_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,
                                  facc, tacc, skip)
     _reduce(nch, partial, acc, worst)
 

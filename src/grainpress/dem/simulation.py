@@ -208,6 +208,8 @@ class Simulation:
             ks[sel] = b
         self._kn = kn
         self._ks = ks
+        if hasattr(self, "pairs"):
+            self._set_pair_constants()
 
     def _pack_walls(self):
         w = self.walls
@@ -359,11 +361,17 @@ class Simulation:
         self._needs_rebuild = False
 
     def _set_domains(self):
-        """Contact domains of the current pair list and their force accumulators."""
-        dom_chunk, dom_rows, rows = _laws.domain_split(self.pairs, self.chunk, self.domains)
-        self._dom = (dom_chunk, dom_rows)
+        """Contact domains of the current pair list, their force accumulators and the
+        pairs' law constants."""
+        self._dom = _laws.domain_split(self.pairs, self.chunk, self.domains, self.particles.n)
+        rows = int(self._dom[1][-1])
         self._facc = np.zeros((rows, 3))
         self._tacc = np.zeros((rows, 3))
+        self._set_pair_constants()
+
+    def _set_pair_constants(self):
+        self._pc = _laws.pair_constants(self.pairs, self._kn, self._ks, self.particles.material, self._mu, self._es, self._gs,
+                                        self._law_id == _laws.HERTZ)
 
     @staticmethod
     def _op_contacts(sim):
@@ -373,7 +381,7 @@ class Simulation:
             sim._mu, sim._bn, sim._bs, sim._es, sim._gs, sim._law_id,
             sim._periodic(), sim._cell_size(), sim._grad, sim.dt,
             sim.hist, _NO_OUT, sim.chunk, sim._cpartial, sim.acc, sim._worst,
-            sim._facc, sim._tacc, getattr(sim, "pair_skip", None), sim._dom,
+            sim._facc, sim._tacc, getattr(sim, "pair_skip", None), sim._dom, sim._pc,
         )
 
     @staticmethod
@@ -395,7 +403,7 @@ class Simulation:
         _it.advance_particles(
             p.position, p.velocity, p.angular_velocity, sim.vest, sim.west, p.radius, p.mass, p.inertia, p.flags, p.material, sim._kn, sim._ks,
             p.force, p.torque, p.force_ext, p.torque_ext,
-            sim._facc, sim._tacc, sim._dom[1],
+            sim._facc, sim._tacc, sim._dom[3], sim._dom[4],
             sim._wtype, sim._wpoint, sim._wnormal, sim._wradius, sim._wvel, sim._wrvel, sim._wkn, sim._wks, sim._wkmode,
             sim._wmu, sim._wbn, sim._wbs, sim._westar, sim._wgstar, sim.whist,
             sim._law_id, sim.gravity, sim.local_damping, sim.dt, sim._grad, sim._origin(), sim._ref_pos, ref_scale,
