@@ -17,10 +17,12 @@ from grainpress.dem.neighbors import brute_force_pairs, build_pair_list, merge_h
     size_ratio=st.sampled_from([1.0, 2.0, 6.0, 10.0]),
     periodic=st.tuples(st.booleans(), st.booleans(), st.booleans()),
     skin_frac=st.floats(0.01, 0.5),
+    per_particle=st.sampled_from([1, 3, 12]),
 )
-def test_pair_list_equals_brute_force(seed, n, size_ratio, periodic, skin_frac):
+def test_pair_list_equals_brute_force(seed, n, size_ratio, periodic, skin_frac, per_particle):
     """Every pair within r_a + r_b + skin (minimum image in periodic directions) is listed
-    exactly once, sorted, for random polydisperse sets (size ratio up to 10)."""
+    exactly once, sorted, for random polydisperse sets (size ratio up to 10), whether the
+    single-pass search buffer suffices or overflows (per_particle 1)."""
     rng = np.random.default_rng(seed)
     rmin = 0.01
     radius = rmin * np.exp(rng.uniform(0, np.log(size_ratio), n))
@@ -29,7 +31,8 @@ def test_pair_list_equals_brute_force(seed, n, size_ratio, periodic, skin_frac):
     pos = rng.random((n, 3)) * size
     # some particles slightly outside the cell (they are between two rebuilds)
     pos += rng.normal(0, 0.01, pos.shape)
-    pairs, row_start, tr_start, tr_index, _ = build_pair_list(pos, radius, skin, periodic, np.zeros(3), size)
+    pairs, row_start, tr_start, tr_index, _ = build_pair_list(pos, radius, skin, periodic, np.zeros(3), size,
+                                                              per_particle=per_particle)
     ref = brute_force_pairs(pos, radius, skin, periodic, size)
     assert np.array_equal(pairs, ref)
     # CSR indices are consistent with the list
@@ -37,6 +40,22 @@ def test_pair_list_equals_brute_force(seed, n, size_ratio, periodic, skin_frac):
     for b in range(n):
         ks = tr_index[tr_start[b]:tr_start[b + 1]]
         assert np.all(pairs[ks, 1] == b) and np.all(np.diff(ks) > 0)
+
+
+def test_pair_list_many_chunks_with_overflowing_ones():
+    """Several search chunks (1024 particles each), some overflowing their buffer (a few
+    large particles among small ones): the list equals the brute-force one."""
+    rng = np.random.default_rng(7)
+    n = 2600
+    radius = np.full(n, 0.03)
+    radius[rng.choice(n, 40, replace=False)] = 0.12  # finders of 3.3, 2.1, 1.6 pairs per particle in the 3 chunks
+    size = np.full(3, 0.9)
+    pos = rng.random((n, 3)) * size
+    skin = 0.002
+    ref = brute_force_pairs(pos, radius, skin, (True, True, False), size)
+    for per_particle in (1, 3, 12):  # 1: chunks 0, 1 overflow, 2 fits; 3: chunk 0 overflows
+        pairs = build_pair_list(pos, radius, skin, (True, True, False), np.zeros(3), size, per_particle=per_particle)[0]
+        assert np.array_equal(pairs, ref)
 
 
 def test_merge_history_by_key():

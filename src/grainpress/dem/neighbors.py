@@ -223,19 +223,42 @@ def _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, c
     return found
 
 
+_SCAN_CHUNK = 1024  # particles per chunk of the single-pass search
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
-def _find_pairs(pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items):
+def _find_pairs(pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, per_particle):
+    """Partners of every particle, in scan order.  One scan per particle: each chunk of
+    ``_SCAN_CHUNK`` particles writes into its own buffer of ``per_particle`` slots per
+    particle, and the buffers are then packed; a chunk whose buffer overflows (e.g. the
+    large particles of a wide size distribution) is scanned again straight into place."""
     n = pos.shape[0]
-    empty = np.empty(0, dtype=np.int64)
+    nch = (n + _SCAN_CHUNK - 1) // _SCAN_CHUNK
+    cap = _SCAN_CHUNK * per_particle
+    buf = np.empty((nch, cap + 1), dtype=np.int64)  # + the spare slot of _scan
+    used = np.zeros(nch, dtype=np.int64)
     counts = np.zeros(n + 1, dtype=np.int64)
-    for i in prange(n):
-        counts[i + 1] = _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, empty, 0, 0)
+    for c in prange(nch):
+        row = buf[c]
+        w = 0
+        for i in range(c * _SCAN_CHUNK, min(n, (c + 1) * _SCAN_CHUNK)):
+            room = cap - w if w < cap else 0
+            f = _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, row, w, room)
+            counts[i + 1] = f
+            w += f
+        used[c] = w
     for i in range(n):
         counts[i + 1] += counts[i]
     partner = np.empty(counts[n] + 1, dtype=np.int64)
-    for i in prange(n):
-        _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, partner, counts[i],
-              counts[i + 1] - counts[i])
+    for c in prange(nch):
+        i0 = c * _SCAN_CHUNK
+        i1 = min(n, (c + 1) * _SCAN_CHUNK)
+        if used[c] <= cap:
+            partner[counts[i0]:counts[i1]] = buf[c, :used[c]]
+        else:
+            for i in range(i0, i1):
+                _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, partner, counts[i],
+                      counts[i + 1] - counts[i])
     return counts, partner[:-1]
 
 
@@ -310,11 +333,13 @@ def row_starts(n, pairs):
     return row_start
 
 
-def build_pair_list(pos, radius, skin, periodic, cell_lo, cell_size, h_min=None, max_cells=None):
+def build_pair_list(pos, radius, skin, periodic, cell_lo, cell_size, h_min=None, max_cells=None, per_particle=12):
     """Verlet pair list of a configuration.
 
     Returns ``(pairs, row_start, tr_start, tr_index, cell_items)``; ``cell_items`` is the
     particle order by cell (the permutation used for spatial reordering).
+    ``per_particle``: partners per particle the single-pass search buffers (a chunk that
+    needs more is scanned twice; the result is the same).
     """
     n = pos.shape[0]
     periodic = np.asarray(periodic, dtype=np.bool_)
@@ -325,7 +350,8 @@ def build_pair_list(pos, radius, skin, periodic, cell_lo, cell_size, h_min=None,
     lo, nc, side, cell_start, cell_items, _ = bin_particles(
         pos, periodic, np.asarray(cell_lo, float), np.asarray(cell_size, float), float(h_min), int(max_cells)
     )
-    finder_start, partner = _find_pairs(pos, radius, float(skin), periodic, np.asarray(cell_size, float), lo, nc, side, cell_start, cell_items)
+    finder_start, partner = _find_pairs(pos, radius, float(skin), periodic, np.asarray(cell_size, float), lo, nc, side, cell_start,
+                                        cell_items, int(per_particle))
     pairs, row_start, tr_start, tr_index = _canonical_csr(n, finder_start, partner)
     return pairs, row_start, tr_start, tr_index, cell_items
 

@@ -349,7 +349,9 @@ class Simulation:
                     old_pairs, old_hist = _nb.relabel_pairs(old_pairs, old_hist, inverse)
                 for hook in self.reorder_hooks:
                     hook(order, inverse)
-        pairs, row_start, _, _, _ = _nb.build_pair_list(p.position, p.radius, self.skin, per, origin, size)
+        # search buffer: the last list's pairs per particle with a margin (more only costs a rescan)
+        per_particle = 12 if old_pairs.shape[0] == 0 else int(1.5 * old_pairs.shape[0] / p.n) + 4
+        pairs, row_start, _, _, _ = _nb.build_pair_list(p.position, p.radius, self.skin, per, origin, size, per_particle=per_particle)
         self.hist = _nb.merge_history(old_pairs, old_hist, pairs, p.n) if old_pairs.shape[0] else np.zeros((pairs.shape[0], 3))
         self.pairs = pairs
         self._row_start = row_start
