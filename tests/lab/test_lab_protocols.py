@@ -158,10 +158,45 @@ def test_triaxial_unload_reload_and_oedometer_in_cylinder():
     assert [w.point[2] for w in oed.sim.walls if w.kind == "plane" and w.normal[2] > 0][0] == z0
 
 
+def test_cylinder_radial_servo_consolidates_and_holds_the_lateral_stress_in_triaxial():
+    """A cylindrical specimen: the lateral cylinder's radius is servoed on its radial
+    stress N / (2 pi R H) (N: the sum of the normal forces on it, from the integrator)."""
+    d = {"kind": "lab", "run": {"seed": 3}, "specimen": {"count": 150, "container": "cylinder", "porosity": 0.7},
+         "material": {"density_scaling": 2000.0}, "integration": {"dt_safety": 0.5},
+         "stages": [{"type": "consolidate", "pressure": 5e4},
+                    {"type": "triaxial", "axial_strain": 0.02, "strain_rate": 0.02}]}
+    eng = scenario_from_dict(d).build()
+    cyl = [w for w in eng.sim.walls if w.kind == "cylinder"][0]
+    r_start = cyl.radius
+    while eng.stage_index == 0 and not eng.finished:
+        eng.advance(500)
+    assert eng.statuses[0] == "done"
+    assert cyl.radius < r_start  # the cylinder closed in on the loose cloud
+    # the normal-force sum against the linear law evaluated here from the geometry
+    # (contact springs in series; at equilibrium the dashpots carry almost nothing)
+    sim, p = eng.sim, eng.sim.particles
+    k = [i for i, w in enumerate(sim.walls) if w.kind == "cylinder"][0]
+    rho = np.hypot(p.position[:, 0] - cyl.point[0], p.position[:, 1] - cyl.point[1])
+    delta = rho + p.radius - cyl.radius
+    kw = cyl.kn * (2 * p.radius if cyl.young is not None else 1.0)
+    kc = 1.0 / (1.0 / sim._kn + 1.0 / kw)
+    n_geom = float((kc * delta)[delta > 0].sum())
+    assert abs(sim.wall_normal_force[k] / n_geom - 1) < 0.02
+    lateral = [v for ax, v in wall_stress_list(sim, eng.loading) if ax < 2]
+    assert len(lateral) == 2 and all(abs(v / 5e4 - 1) <= 0.01 for v in lateral)
+    run(eng, 200)
+    r = eng.rows()
+    shear = r["stage"] == 1
+    # the servo holds the radial stress during shearing.  It is proportional, so it lags
+    # the dilation by an error that scales with the strain rate: measured 1.8 % mean and
+    # 3.9 % max at 0.02 1/s (11 % mean at 0.1 1/s); a box specimen under the same
+    # conditions: 2.0 % and 4.4 %.
+    err = np.abs(r["sigma_x"][shear] / 5e4 - 1)
+    assert err.mean() < 0.03 and err.max() < 0.06
+    assert r["sigma_z"][shear][-1] > 5e4 and eng.strains()[2] >= 0.02
+
+
 def test_lab_scenario_errors_name_the_field():
-    with pytest.raises(ScenarioError, match="cylinder"):
-        scenario_from_dict({"kind": "lab", "specimen": {"container": "cylinder"},
-                            "stages": [{"type": "consolidate", "pressure": 1e5}]})
     with pytest.raises(ScenarioError, match="pressure"):
         scenario_from_dict({"kind": "lab", "stages": [{"type": "consolidate", "pressure": -1}]})
     with pytest.raises(ScenarioError, match="state_file"):

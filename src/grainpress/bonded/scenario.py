@@ -126,19 +126,6 @@ class BondedScenario(Model):
         return BondedEngine(self)
 
 
-@numba.njit(cache=True)
-def _cylinder_normal_force(pos, radius, kn_body, cx, cy, rc, kw):
-    """Sum of the particle-cylinder normal forces (linear, series stiffness, no damping)."""
-    s = 0.0
-    for i in range(pos.shape[0]):
-        dx = pos[i, 0] - cx
-        dy = pos[i, 1] - cy
-        d = radius[i] + math.sqrt(dx * dx + dy * dy) - rc
-        if d > 0.0:
-            s += kn_body[i] * kw / (kn_body[i] + kw) * d
-    return s
-
-
 def build_specimen(sc: BondedScenario) -> spm.BondedSpecimen:
     s = sc.specimen
     if s.d_max < s.d_min:
@@ -180,7 +167,6 @@ class BondedEngine(SimulationClock):
         gap = sc.bonds.gap * 0.5 * (sc.specimen.d_min + sc.specimen.d_max)
         self.sim, self.bonds = bonded_simulation(p, [mat], sc.bonds.params(), gap=gap, dt_safety=ld.dt_safety, walls=walls,
                                                  local_damping=ld.local_damping, max_overlap=ld.max_overlap)
-        self.kw_lat = m.wall_kn
         self.c_std, self.c_mech = spm.coordination_numbers(self.bonds._idx, p.n)
         self._end_steps = int(math.ceil(ld.final_strain / (ld.strain_rate * self.sim.dt) - 1e-9))
         self._rows: list[tuple[float, ...]] = []
@@ -210,8 +196,7 @@ class BondedEngine(SimulationClock):
         area = math.pi * self.R**2
         top = sim.walls[1]
         height = float(top.point[2] - sim.walls[0].point[2])
-        p = sim.particles
-        fr = _cylinder_normal_force(p.position, p.radius, sim._kn, self.cx, self.cy, float(sim.walls[2].radius), self.kw_lat)
+        fr = float(sim.wall_normal_force[2])  # the particles' normal forces on the lateral cylinder
         cnt = self.bonds.counts()
         return {"axial_strain": (self.H0 - height) / self.H0, "top_stress": float(sim.wall_force[1, 2]) / area,
                 "bottom_stress": -float(sim.wall_force[0, 2]) / area, "radial_stress": fr / (2 * math.pi * self.R * height),

@@ -77,13 +77,15 @@ def advance_particles(
     facc, tacc, row_ptr, rows,
     wtype, wpoint, wnormal, wradius, wvel, wrvel, wkn, wks, wkmode, wmu, wbn, wbs, westar, wgstar, whist,
     law, gravity, local_damping, dt, vel_grad, origin, ref_pos, ref_scale,
-    chunk, partial, acc, wall_force, info,
+    chunk, partial, acc, wall_force, wall_normal, info,
 ):
     """One leapfrog step of every particle (see the module docstring).
 
     ``info`` receives: [0] largest squared displacement since the last rebuild (affine
     part excluded), [1] first particle with a non-finite position (-1 if none), [2]
-    largest particle-wall overlap / radius, [3] its particle."""
+    largest particle-wall overlap / radius, [3] its particle.  ``wall_force`` (W, 3)
+    receives the force of the particles on each wall, ``wall_normal`` (W,) the sum of
+    their normal force magnitudes (for a cylinder, the radial load of its pressure)."""
     n = pos.shape[0]
     nw = wtype.shape[0]
     nch = (n + chunk - 1) // chunk
@@ -107,8 +109,8 @@ def advance_particles(
         w_ratio = -1.0
         w_idx = -1
         for w in range(nw):
-            for q in range(3):
-                partial[c, _NP + 3 * w + q] = 0.0
+            for q in range(4):
+                partial[c, _NP + 4 * w + q] = 0.0
         for i in range(lo, hi):
             ri = radius[i]
             # external forces, then the contact domains' sums in domain order (see
@@ -268,9 +270,10 @@ def advance_particles(
                 T0 += ry * tz - rz * ty
                 T1 += rz * tx - rx * tz
                 T2 += rx * ty - ry * tx
-                partial[c, _NP + 3 * w + 0] -= fx
-                partial[c, _NP + 3 * w + 1] -= fy
-                partial[c, _NP + 3 * w + 2] -= fz
+                partial[c, _NP + 4 * w + 0] -= fx
+                partial[c, _NP + 4 * w + 1] -= fy
+                partial[c, _NP + 4 * w + 2] -= fz
+                partial[c, _NP + 4 * w + 3] += fn
                 s_wall += (fx * uwx + fy * uwy + fz * uwz) * dt
                 ratio = delta / ri
                 if ratio > w_ratio:
@@ -350,6 +353,7 @@ def advance_particles(
         wall_force[w, 0] = 0.0
         wall_force[w, 1] = 0.0
         wall_force[w, 2] = 0.0
+        wall_normal[w] = 0.0
     info[0] = 0.0
     info[1] = -1.0
     info[2] = -1.0
@@ -371,6 +375,7 @@ def advance_particles(
             info[2] = partial[c, 10]
             info[3] = partial[c, 11]
         for w in range(nw):
-            wall_force[w, 0] += partial[c, _NP + 3 * w + 0]
-            wall_force[w, 1] += partial[c, _NP + 3 * w + 1]
-            wall_force[w, 2] += partial[c, _NP + 3 * w + 2]
+            wall_force[w, 0] += partial[c, _NP + 4 * w + 0]
+            wall_force[w, 1] += partial[c, _NP + 4 * w + 1]
+            wall_force[w, 2] += partial[c, _NP + 4 * w + 2]
+            wall_normal[w] += partial[c, _NP + 4 * w + 3]

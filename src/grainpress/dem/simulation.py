@@ -183,7 +183,7 @@ class Simulation:
         self.vest = particles.velocity.copy()
         self.west = particles.angular_velocity.copy()
         self._set_domains()
-        self._ppartial = np.zeros(((n + self.chunk - 1) // self.chunk + 1, _it._NP + 3 * len(self.walls)))
+        self._ppartial = np.zeros(((n + self.chunk - 1) // self.chunk + 1, _it._NP + 4 * len(self.walls)))
         self.operations: list[Any] = [
             _Op("search", Simulation._op_search),
             _Op("contacts", Simulation._op_contacts),
@@ -241,6 +241,8 @@ class Simulation:
         self._wgstar = gs
         self.whist = np.zeros((self.particles.n, nw, 3))
         self.wall_force = np.zeros((nw, 3))
+        #: per wall, the sum of the particles' normal contact forces on it [N]
+        self.wall_normal_force = np.zeros(nw)
 
     def _cell_size(self):
         return self.cell.size if self.cell is not None else np.ones(3)
@@ -390,6 +392,7 @@ class Simulation:
     def _op_walls(sim):
         for i, w in enumerate(sim.walls):
             w.force = sim.wall_force[i].copy()
+            w.normal_force = float(sim.wall_normal_force[i])
             if w.kind == "plane":
                 sim._wvel[i] = w.current_velocity(sim)
             else:
@@ -409,7 +412,7 @@ class Simulation:
             sim._wtype, sim._wpoint, sim._wnormal, sim._wradius, sim._wvel, sim._wrvel, sim._wkn, sim._wks, sim._wkmode,
             sim._wmu, sim._wbn, sim._wbs, sim._westar, sim._wgstar, sim.whist,
             sim._law_id, sim.gravity, sim.local_damping, sim.dt, sim._grad, sim._origin(), sim._ref_pos, ref_scale,
-            sim.chunk, sim._ppartial, sim.acc, sim.wall_force, sim._info,
+            sim.chunk, sim._ppartial, sim.acc, sim.wall_force, sim.wall_normal_force, sim._info,
         )
         dt = sim.dt
         if len(sim.walls):
@@ -528,7 +531,7 @@ class Simulation:
             "pairs": self.pairs.copy(), "hist": self.hist.copy(),
             "row_start": self._row_start.copy(),
             "ref_pos": self._ref_pos.copy(), "ref_size": self._ref_size.copy(), "acc": self.acc.copy(),
-            "whist": self.whist.copy(), "wall_force": self.wall_force.copy(), "wall_point": self._wpoint.copy(),
+            "whist": self.whist.copy(), "wall_force": self.wall_force.copy(), "wall_normal_force": self.wall_normal_force.copy(), "wall_point": self._wpoint.copy(),
             "wall_radius": self._wradius.copy(), "wall_vel": self._wvel.copy(), "wall_rvel": self._wrvel.copy(),
             "grad": self._grad.copy(), "worst": self._worst.copy(), "info": self._info.copy(),
             "step": int(self.step), "time": float(self.time), "dt": float(self.dt), "rebuilds": int(self.rebuilds),
@@ -562,6 +565,7 @@ class Simulation:
         nw = len(self.walls)
         self.whist = np.array(st["whist"], float).reshape(n, nw, 3)
         self.wall_force = np.array(st["wall_force"], float).reshape(nw, 3)
+        self.wall_normal_force = np.array(st.get("wall_normal_force", np.zeros(nw)), float).reshape(nw)
         self._wpoint = np.array(st["wall_point"], float).reshape(nw, 3)
         self._wradius = np.array(st["wall_radius"], float).reshape(nw)
         self._wvel = np.array(st["wall_vel"], float).reshape(nw, 3)
@@ -569,6 +573,7 @@ class Simulation:
         for i, w in enumerate(self.walls):
             w.point = self._wpoint[i].copy()
             w.force = self.wall_force[i].copy()
+            w.normal_force = float(self.wall_normal_force[i])
             if w.kind == "cylinder":
                 w.radius = float(self._wradius[i])
             ctrl = w.controller
@@ -587,4 +592,4 @@ class Simulation:
             self.cell.size = np.array(st["cell.size"], float)
         self._cpartial = np.zeros(((self.pairs.shape[0] + self.chunk - 1) // self.chunk + 1, 14))
         self._set_domains()
-        self._ppartial = np.zeros(((n + self.chunk - 1) // self.chunk + 1, _it._NP + 3 * nw))
+        self._ppartial = np.zeros(((n + self.chunk - 1) // self.chunk + 1, _it._NP + 4 * nw))

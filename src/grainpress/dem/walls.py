@@ -3,7 +3,7 @@
 A wall's motion over a step is set by, in order of precedence: a ``controller`` (a
 callable ``controller(sim, wall) -> velocity`` or an object with ``update(sim, wall) ->
 velocity``; it may read ``wall.force``, the resultant force the particles exerted on the
-wall in the previous step), a prescribed ``velocity`` (constant, or a callable of the
+wall in the previous step, and ``wall.normal_force``, the sum of their normal forces), a prescribed ``velocity`` (constant, or a callable of the
 time), or nothing (fixed).  For a plane the velocity is a 3-vector (a scalar means along
 the normal); for a cylinder it is the rate of change of the radius [m/s].
 """
@@ -40,6 +40,9 @@ class _WallBase:
     controller: Any = None
     name: str = ""
     force: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    #: sum of the particles' normal contact forces on the wall in the previous step [N]
+    #: (for a cylinder, whose resultant ``force`` is about zero, the radial load)
+    normal_force: float = 0.0
 
     def _stiffness(self):
         if self.young is not None:

@@ -20,7 +20,11 @@ mean radius; e.g. Agnolin & Roux 2007 at zero tangential stiffness), floored at 
 times: the loop relaxes the stress error exponentially with time constant ``tau``, slow
 enough for the stress to be felt across the specimen (stable) and independent of the
 stiffness, pressure and density scaling.  The periodic cell follows the same law with
-the Love-Weber stress ``sigma_kk`` and velocity gradient ``L_k = -eps_dot_k``.
+the Love-Weber stress ``sigma_kk`` and velocity gradient ``L_k = -eps_dot_k``.  The
+lateral cylinder of a cylindrical specimen follows the lateral axes' mode (x and y are
+always given the same one): its radial stress ``sigma_r = N / (2 pi R H)`` (``N`` the sum
+of the particles' normal forces on it, ``H`` the platen distance) is servoed the same way,
+the radius moving at ``dR/dt = -eps_dot R``.
 
 Every quantity is recomputed each step from the simulation (walls, forces, coordination),
 so the controllers hold no state of their own: a checkpoint of the simulation and of the
@@ -108,6 +112,13 @@ class Loading:
         f = wall.force if force is None else force
         return -float(f @ wall.normal) / A[k]
 
+    def cylinder_stress(self, sim, wall, normal_force=None) -> float:
+        """Radial stress on the lateral cylinder [Pa]: the sum of the normal forces over
+        its wetted area ``2 pi R H``."""
+        L, _ = self.geometry(sim)
+        n = wall.normal_force if normal_force is None else normal_force
+        return float(n) / (2.0 * math.pi * float(wall.radius) * L[2])
+
 
 class WallServo:
     """Controller of one plane wall of axis ``axis`` (``upper``: the wall with normal
@@ -138,12 +149,29 @@ class WallServo:
         return v
 
 
-class CylinderHold:
-    """Controller of the lateral cylinder: fixed (oedometric); the core does not separate
-    the lateral contact forces of a cylinder, so no radial servo is offered."""
+class CylinderServo:
+    """Controller of the lateral cylinder (the mode of the x axis, which y shares):
+    ``FIXED`` (oedometric), ``STRESS`` (servo on the radial stress) or ``RATE``; returns
+    the rate of change of the radius [m/s]."""
+
+    def __init__(self, loading: Loading):
+        self.loading = loading
 
     def __call__(self, sim, wall):
-        return 0.0
+        ld = self.loading
+        mode = ld.modes[0]
+        L, _ = ld.geometry(sim)
+        if mode == STRESS:
+            rate = ld.servo_rate(sim, 0, ld.cylinder_stress(sim, wall))
+            v = -0.5 * rate * L[0]
+        elif mode in (RATE, PLATEN):
+            rate = ld.values[0]
+            v = -0.5 * rate * ld.ref_lengths[0]
+        else:
+            rate = 0.0
+            v = 0.0
+        ld.last_rate[0] = ld.last_rate[1] = rate
+        return v
 
 
 class CellServo:
@@ -177,14 +205,15 @@ def attach(sim, loading: Loading) -> None:
             k = int(np.argmax(np.abs(w.normal)))
             w.controller = WallServo(loading, k, upper=bool(w.normal[k] < 0))
         else:
-            w.controller = CylinderHold()
+            w.controller = CylinderServo(loading)
     if sim.cell is not None:
         sim.cell.velocity_gradient = CellServo(loading)
 
 
 def axis_stresses(sim, loading: Loading) -> np.ndarray:
     """Principal stresses (3,) [Pa], compression positive: the mean of the two walls of
-    each axis (box; a cylinder has NaN laterally), or the Love-Weber stress of the cell."""
+    each axis (box; x and y of a cylinder: its radial stress), or the Love-Weber stress of
+    the cell."""
     if sim.cell is not None:
         return np.diag(sim.stress()).copy() if sim.n_contacts else np.zeros(3)
     out = np.zeros(3)
@@ -194,11 +223,16 @@ def axis_stresses(sim, loading: Loading) -> np.ndarray:
             k = int(np.argmax(np.abs(w.normal)))
             out[k] += loading.wall_stress(sim, w, k, sim.wall_force[i])
             cnt[k] += 1
+        else:
+            sr = loading.cylinder_stress(sim, w, sim.wall_normal_force[i])
+            out[:2] += sr
+            cnt[:2] += 1
     return np.where(cnt > 0, out / np.maximum(cnt, 1), np.nan)
 
 
 def wall_stress_list(sim, loading: Loading) -> list[tuple[int, float]]:
-    """(axis, stress) of every plane wall (or of each cell axis)."""
+    """(axis, stress) of every plane wall, the lateral cylinder (as x and y) or each cell
+    axis."""
     if sim.cell is not None:
         s = axis_stresses(sim, loading)
         return [(k, float(s[k])) for k in range(3)]
@@ -207,4 +241,7 @@ def wall_stress_list(sim, loading: Loading) -> list[tuple[int, float]]:
         if w.kind == "plane":
             k = int(np.argmax(np.abs(w.normal)))
             out.append((k, loading.wall_stress(sim, w, k, sim.wall_force[i])))
+        else:
+            sr = loading.cylinder_stress(sim, w, sim.wall_normal_force[i])
+            out += [(0, sr), (1, sr)]
     return out

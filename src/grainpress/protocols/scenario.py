@@ -218,10 +218,6 @@ class LabScenario(Model):
     def _stages(self):
         if not self.stages and self.probe is None:
             raise ValueError("stages: give at least one stage (or a [probe] table)")
-        for i, s in enumerate(self.all_stages()):
-            if self.specimen.container == "cylinder" and s.type in ("consolidate", "triaxial", "probe", "hold"):
-                raise ValueError(f"stages[{i}]: a cylinder specimen only supports oedometer and save stages "
-                                 "(the lateral wall is not servo-controlled)")
         return self
 
     def all_stages(self) -> list:
