@@ -88,15 +88,18 @@ def test_near_incompressibility_without_locking():
 
 def test_threads_give_bitwise_identical_results():
     """parallel_min_elements=0: the small mesh really runs on 2 threads (by default
-    FemSystem runs meshes below PARALLEL_MIN_ELEMENTS on one thread)."""
+    FemSystem runs meshes below PARALLEL_MIN_ELEMENTS on one thread).  The energies are
+    parallel sums over a fixed number of chunks (step_energies, internal_forces): they
+    must be bitwise the same too."""
     def run():
         m = assemble_disks(np.array([[0.0, 0.0]]), np.array([R]), 100)
         walls = Walls(np.array([[0, -R], [0, R]]), np.array([[0, 1.0], [0, -1.0]]), np.array([[0, 0.0], [0, -0.5]]))
         s = FemSystem(m, Material(1e6, 0.45, model="abaqus", g=[0.3], tau_g=[1e-3]), ContactSettings(friction=0.3,
-                      wall_friction=0.3), walls, damping=50.0, parallel_min_elements=0)
+                      wall_friction=0.3), walls, damping=50.0, parallel_min_elements=0,
+                      damping_reference="affine")
         for _ in range(400):
             s.explicit_step()
-        return s.x.copy(), s.wall_force.copy()
+        return s.x.copy(), s.wall_force.copy(), s.energies()
     numba.set_num_threads(1)
     a = run()
     numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
@@ -105,6 +108,8 @@ def test_threads_give_bitwise_identical_results():
     finally:
         numba.set_num_threads(1)
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert a[2]["stored"] > 0 and a[2]["damping"] != 0 and a[2]["kinetic_fluctuation"] > 0  # sums exercised
+    assert a[2] == b[2]  # every energy bitwise equal
 
 
 def test_threads_bitwise_identical_with_particle_contacts():
@@ -123,7 +128,7 @@ def test_threads_bitwise_identical_with_particle_contacts():
         for _ in range(300):
             s.explicit_step()
             npp = max(npp, int(np.sum(s.slot_code >= 0)))
-        return s.x.copy(), s.wall_force.copy(), s.slot_rec.copy(), s.slot_code.copy(), npp
+        return s.x.copy(), s.wall_force.copy(), s.slot_rec.copy(), s.slot_code.copy(), npp, s.energies()
     numba.set_num_threads(1)
     a = run()
     numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
@@ -134,6 +139,7 @@ def test_threads_bitwise_identical_with_particle_contacts():
     assert a[4] > 0  # particle-particle contact slots were active
     for u, w in zip(a[:4], b[:4]):
         assert np.array_equal(u, w)
+    assert a[5] == b[5]  # energies (parallel chunked sums) bitwise equal
 
 
 def test_blow_up_is_reported():

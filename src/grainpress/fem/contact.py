@@ -60,8 +60,10 @@ EMPTY = -(2 ** 62)
 
 @njit(cache=True, parallel=True)
 def bounding_boxes(x, boundary_nodes, boundary_ptr, out):
-    """out[p] = (xmin, ymin, xmax, ymax, cx, cy, r): bounding box and bounding circle
-    (centre = mean boundary node, radius = farthest boundary node) of every particle."""
+    """out[p] = (xmin, ymin, xmax, ymax, cx, cy, r, th0): bounding box and bounding circle
+    (centre = mean boundary node, radius = farthest boundary node) of every particle, and
+    the polar angle th0 of its first boundary node about the centre (the start of the
+    closest-segment search, see :func:`_closest_segment`)."""
     n = boundary_ptr.size - 1
     for p in prange(n):
         xmin = 1e300
@@ -92,6 +94,10 @@ def bounding_boxes(x, boundary_nodes, boundary_ptr, out):
         out[p, 4] = cx
         out[p, 5] = cy
         out[p, 6] = np.sqrt(r2)
+        if out.shape[1] > 7:  # (narrow_phase needs the 8-column table)
+            v = boundary_nodes[boundary_ptr[p]]
+            # the same operations as the search with a zero image shift: (x + 0.0) - (c + 0.0)
+            out[p, 7] = np.arctan2((x[v, 1] + 0.0) - (cy + 0.0), (x[v, 0] + 0.0) - (cx + 0.0))
 
 
 @njit(cache=True)
@@ -101,37 +107,69 @@ def _overlap(b, c, sx, sy, margin):
 
 
 @njit(cache=True)
+def _periodic_pairs(bbox, margin, cell_x, cell_y, pi, pj, ps, write):
+    """Every (i, j, image shift) whose boxes overlap; stored at pi/pj/ps if ``write``.
+    Returns the number of triples."""
+    n = bbox.shape[0]
+    m = 0
+    for i in range(n):
+        for j in range(n):
+            for s in range(9):
+                if i == j and s == 4:
+                    continue
+                sx = ((s % 3) - 1) * cell_x
+                sy = ((s // 3) - 1) * cell_y
+                if _overlap(bbox[i], bbox[j], sx, sy, margin):
+                    if write:
+                        pi[m] = i
+                        pj[m] = j
+                        ps[m] = s
+                    m += 1
+    return m
+
+
+@njit(cache=True)
+def _grid_pairs(bbox, margin, head, nxt, cx, cy, nx, ny, pi, pj, ps, write):
+    """Pairs (i, j) of overlapping boxes from the 3 x 3 neighbouring grid cells; stored
+    at pi/pj/ps if ``write``.  Returns the number of pairs."""
+    n = bbox.shape[0]
+    m = 0
+    for i in range(n):
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                gx = cx[i] + dx
+                gy = cy[i] + dy
+                if gx < 0 or gy < 0 or gx >= nx or gy >= ny:
+                    continue
+                j = head[gx + nx * gy]
+                while j >= 0:
+                    if j != i and not (bbox[i, 2] + margin < bbox[j, 0] or bbox[j, 2] + margin < bbox[i, 0]
+                                       or bbox[i, 3] + margin < bbox[j, 1] or bbox[j, 3] + margin < bbox[i, 1]):
+                        if write:  # (the test of _overlap, written out on the indices: no row views)
+                            pi[m] = i
+                            pj[m] = j
+                            ps[m] = 4
+                        m += 1
+                    j = nxt[j]
+    return m
+
+
+@njit(cache=True)
 def broad_phase(bbox, margin, periodic, cell_x, cell_y):
     """Candidate (slave particle, master particle, image shift) triples as a CSR list per
     slave particle: returns (ptr (Np+1,), master (M,), shift (M,) in 0..8).
 
-    Shift s means the master is displaced by ((s % 3) - 1) cell_x, ((s // 3) - 1) cell_y."""
+    Shift s means the master is displaced by ((s % 3) - 1) cell_x, ((s // 3) - 1) cell_y.
+    The pairs are counted first and then stored in arrays of the exact size (growing the
+    arrays inside the search loop made it 20 times slower)."""
     n = bbox.shape[0]
-    cnt = np.zeros(n, dtype=np.int64)
-    cap = 16 * n + 16
-    pi = np.empty(cap, dtype=np.int64)
-    pj = np.empty(cap, dtype=np.int64)
-    ps = np.empty(cap, dtype=np.int64)
-    m = 0
+    none = np.empty(0, dtype=np.int64)
     if periodic:
-        for i in range(n):
-            for j in range(n):
-                for s in range(9):
-                    if i == j and s == 4:
-                        continue
-                    sx = ((s % 3) - 1) * cell_x
-                    sy = ((s // 3) - 1) * cell_y
-                    if _overlap(bbox[i], bbox[j], sx, sy, margin):
-                        if m == cap:
-                            cap *= 2
-                            pi = np.concatenate((pi, np.empty(cap - m, dtype=np.int64)))
-                            pj = np.concatenate((pj, np.empty(cap - m, dtype=np.int64)))
-                            ps = np.concatenate((ps, np.empty(cap - m, dtype=np.int64)))
-                        pi[m] = i
-                        pj[m] = j
-                        ps[m] = s
-                        m += 1
-                        cnt[i] += 1
+        m = _periodic_pairs(bbox, margin, cell_x, cell_y, none, none, none, False)
+        pi = np.empty(m, dtype=np.int64)
+        pj = np.empty(m, dtype=np.int64)
+        ps = np.empty(m, dtype=np.int64)
+        _periodic_pairs(bbox, margin, cell_x, cell_y, pi, pj, ps, True)
     else:
         side = 0.0
         x0 = 1e300
@@ -157,27 +195,14 @@ def broad_phase(bbox, margin, periodic, cell_x, cell_y):
             c = cx[i] + nx * cy[i]
             nxt[i] = head[c]
             head[c] = i
-        for i in range(n):
-            for dy in range(-1, 2):
-                for dx in range(-1, 2):
-                    gx = cx[i] + dx
-                    gy = cy[i] + dy
-                    if gx < 0 or gy < 0 or gx >= nx or gy >= ny:
-                        continue
-                    j = head[gx + nx * gy]
-                    while j >= 0:
-                        if j != i and _overlap(bbox[i], bbox[j], 0.0, 0.0, margin):
-                            if m == cap:
-                                cap *= 2
-                                pi = np.concatenate((pi, np.empty(cap - m, dtype=np.int64)))
-                                pj = np.concatenate((pj, np.empty(cap - m, dtype=np.int64)))
-                                ps = np.concatenate((ps, np.empty(cap - m, dtype=np.int64)))
-                            pi[m] = i
-                            pj[m] = j
-                            ps[m] = 4
-                            m += 1
-                            cnt[i] += 1
-                        j = nxt[j]
+        m = _grid_pairs(bbox, margin, head, nxt, cx, cy, nx, ny, none, none, none, False)
+        pi = np.empty(m, dtype=np.int64)
+        pj = np.empty(m, dtype=np.int64)
+        ps = np.empty(m, dtype=np.int64)
+        _grid_pairs(bbox, margin, head, nxt, cx, cy, nx, ny, pi, pj, ps, True)
+    cnt = np.zeros(n, dtype=np.int64)
+    for q in range(m):
+        cnt[pi[q]] += 1
     ptr = np.zeros(n + 1, dtype=np.int64)
     for i in range(n):
         ptr[i + 1] = ptr[i] + cnt[i]
@@ -211,9 +236,19 @@ def broad_phase(bbox, margin, periodic, cell_x, cell_y):
 def _segment_d2(x, boundary_nodes, b0, m, j, px, py, sx, sy):
     """Squared distance of (px, py) to boundary segment j (mod m) of the master that
     starts at b0 (shifted by sx, sy), and the clamped projection parameter."""
-    j = j % m
+    # j mod m without an integer division (j is within (-m, 2m) in the local search; the
+    # general modulo stays as a fallback): the two divisions were most of the search cost
+    if j < 0:
+        j += m
+    elif j >= m:
+        j -= m
+    if j < 0 or j >= m:
+        j = j % m
+    jb = j + 1
+    if jb == m:
+        jb = 0
     ia = boundary_nodes[b0 + j]
-    ib = boundary_nodes[b0 + (j + 1) % m]
+    ib = boundary_nodes[b0 + jb]
     ax = x[ia, 0] + sx
     ay = x[ia, 1] + sy
     tx = x[ib, 0] - x[ia, 0]
@@ -227,7 +262,7 @@ def _segment_d2(x, boundary_nodes, b0, m, j, px, py, sx, sy):
 
 
 @njit(cache=True)
-def _closest_segment(x, boundary_nodes, b0, m, px, py, sx, sy, cx, cy):
+def _closest_segment(x, boundary_nodes, b0, m, px, py, sx, sy, cx, cy, th0_unshifted):
     """Closest boundary segment of a master polygon to a slave node: (d^2, j, xi).
 
     Windowed local search instead of a scan of all m segments: the search starts at the
@@ -238,7 +273,10 @@ def _closest_segment(x, boundary_nodes, b0, m, px, py, sx, sy, cx, cy):
     the best segment lies within WINDOW of that side (up to the whole polygon).  For the
     star-shaped particles here and slave nodes within the contact margin or penetration
     depth this finds the global minimum of the full scan at a fraction of the cost.  Ties
-    (a vertex shared by two segments) go to the lower index in the scanned order."""
+    (a vertex shared by two segments) go to the lower index in the scanned order.
+    th0_unshifted: the angle of the first boundary node about the unshifted centre
+    (bounding_boxes column 7), used when the image shift is zero (bitwise the angle
+    computed here: x + 0.0 - (c + 0.0) = x - c)."""
     WINDOW = 4
     if m <= 4 * WINDOW + 2:
         best = 1e300
@@ -251,8 +289,11 @@ def _closest_segment(x, boundary_nodes, b0, m, px, py, sx, sy, cx, cy):
                 bj = j
                 bxi = xi
         return best, bj, bxi
-    i0 = boundary_nodes[b0]
-    th0 = np.arctan2(x[i0, 1] + sy - cy, x[i0, 0] + sx - cx)
+    if sx == 0.0 and sy == 0.0:  # unshifted master: the angle precomputed per step (bbox[:, 7])
+        th0 = th0_unshifted
+    else:
+        i0 = boundary_nodes[b0]
+        th0 = np.arctan2(x[i0, 1] + sy - cy, x[i0, 0] + sx - cx)
     th = np.arctan2(py - cy, px - cx)
     fr = (th - th0) / (2.0 * np.pi)
     fr -= np.floor(fr)
@@ -289,7 +330,13 @@ def _closest_segment(x, boundary_nodes, b0, m, px, py, sx, sy, cx, cy):
             hi = nhi
         else:
             break
-    return best, bk % m, bxi
+    if bk < 0:
+        bk += m
+    elif bk >= m:
+        bk -= m
+    if bk < 0 or bk >= m:
+        bk = bk % m
+    return best, bk, bxi
 
 
 @njit(cache=True, parallel=True)
@@ -299,6 +346,7 @@ def narrow_phase(x, x_prev, boundary_nodes, boundary_ptr, bnd_particle, l0, bbox
                  margin, max_depth, old_code, old_ft, code, node_a, node_b, rec):
     """Contact slots of every slave boundary node (see the module docstring).
 
+    bbox: the (Np, 8) table of :func:`bounding_boxes` (column 7 starts the search).
     old_code/old_ft: previous slots (tangential history); code (NB,S) int64 master code
     (particle q and image shift s: q*9 + s; wall w: -(w+1); empty slot: -2**62),
     node_a/node_b (NB,S) master segment nodes, rec (NB,S,NCOL).  On entry the output
@@ -339,9 +387,9 @@ def narrow_phase(x, x_prev, boundary_nodes, boundary_ptr, bnd_particle, l0, bbox
                 b0 = boundary_ptr[q]
                 m = boundary_ptr[q + 1] - b0
                 best, bj, bxi = _closest_segment(x, boundary_nodes, b0, m, px, py, sx, sy,
-                                                 bbox[q, 4] + sx, bbox[q, 5] + sy)
+                                                 bbox[q, 4] + sx, bbox[q, 5] + sy, bbox[q, 7])
                 ia = boundary_nodes[b0 + bj]
-                ib = boundary_nodes[b0 + (bj + 1) % m]
+                ib = boundary_nodes[b0 + (bj + 1 if bj + 1 < m else 0)]
                 tx = x[ib, 0] - x[ia, 0]
                 ty = x[ib, 1] - x[ia, 1]
                 ll = np.sqrt(tx * tx + ty * ty)
@@ -352,11 +400,11 @@ def narrow_phase(x, x_prev, boundary_nodes, boundary_ptr, bnd_particle, l0, bbox
                 if bxi <= 0.0 or bxi >= 1.0:
                     # vertex: averaged normal with the adjacent segment
                     if bxi <= 0.0:
-                        ic = boundary_nodes[b0 + (bj - 1 + m) % m]
+                        ic = boundary_nodes[b0 + (bj - 1 if bj > 0 else m - 1)]
                         ux = x[ia, 0] - x[ic, 0]
                         uy = x[ia, 1] - x[ic, 1]
                     else:
-                        ic = boundary_nodes[b0 + (bj + 2) % m]
+                        ic = boundary_nodes[b0 + (bj + 2 if bj + 2 < m else bj + 2 - m)]
                         ux = x[ic, 0] - x[ib, 0]
                         uy = x[ic, 1] - x[ib, 1]
                     lu = np.sqrt(ux * ux + uy * uy)
@@ -427,17 +475,16 @@ def narrow_phase(x, x_prev, boundary_nodes, boundary_ptr, bnd_particle, l0, bbox
             code[s_, nslot] = cd
             node_a[s_, nslot] = ia
             node_b[s_, nslot] = ib
-            r = rec[s_, nslot]
-            r[C_XI] = bxi
-            r[C_GAP] = gap
-            r[C_FN] = fn
-            r[C_FT] = ft
-            r[C_NX] = nx
-            r[C_NY] = ny
-            r[C_TX] = tx
-            r[C_TY] = ty
-            r[C_DFRIC] = dfric
-            r[C_STICK] = stick
+            rec[s_, nslot, C_XI] = bxi
+            rec[s_, nslot, C_GAP] = gap
+            rec[s_, nslot, C_FN] = fn
+            rec[s_, nslot, C_FT] = ft
+            rec[s_, nslot, C_NX] = nx
+            rec[s_, nslot, C_NY] = ny
+            rec[s_, nslot, C_TX] = tx
+            rec[s_, nslot, C_TY] = ty
+            rec[s_, nslot, C_DFRIC] = dfric
+            rec[s_, nslot, C_STICK] = stick
             nslot += 1
         for k in range(nslot, code.shape[1]):  # unused slots hold zeros (no stale records)
             if used & (1 << k):  # empty slots of the buffer are zero already: rewrite only used ones
@@ -466,9 +513,10 @@ def scatter_contact_forces(boundary_nodes, code, node_a, node_b, rec, l0, eps_n,
             cd = code[s_, k]
             if cd == -(2 ** 62):
                 break
-            r = rec[s_, k]
-            fx = r[C_FN] * r[C_NX] + r[C_FT] * r[C_TX]
-            fy = r[C_FN] * r[C_NY] + r[C_FT] * r[C_TY]
+            fn = rec[s_, k, C_FN]
+            ft = rec[s_, k, C_FT]
+            fx = fn * rec[s_, k, C_NX] + ft * rec[s_, k, C_TX]
+            fy = fn * rec[s_, k, C_NY] + ft * rec[s_, k, C_TY]
             f[node, 0] += fx
             f[node, 1] += fy
             if cd < 0:
@@ -476,15 +524,15 @@ def scatter_contact_forces(boundary_nodes, code, node_a, node_b, rec, l0, eps_n,
                 wall_force[w, 0] -= fx
                 wall_force[w, 1] -= fy
             else:
-                xi = r[C_XI]
+                xi = rec[s_, k, C_XI]
                 f[node_a[s_, k], 0] -= (1.0 - xi) * fx
                 f[node_a[s_, k], 1] -= (1.0 - xi) * fy
                 f[node_b[s_, k], 0] -= xi * fx
                 f[node_b[s_, k], 1] -= xi * fy
-            energy += 0.5 * eps_n * l0[s_] * r[C_GAP] ** 2
+            energy += 0.5 * eps_n * l0[s_] * rec[s_, k, C_GAP] ** 2
             if eps_t > 0.0:
-                energy += 0.5 * r[C_FT] ** 2 / (eps_t * l0[s_])
-            dfric += r[C_DFRIC]
+                energy += 0.5 * ft ** 2 / (eps_t * l0[s_])
+            dfric += rec[s_, k, C_DFRIC]
             nact += 1
     return energy, dfric, nact
 

@@ -30,7 +30,7 @@ locking linear triangle), kept only as the reference of the locking test.
 
 Parallel kernels (numba prange) compute per element, then gather per node over a fixed
 node -> element list, so results are bitwise identical for any thread count.  Energy
-sums are serial loops.
+sums are partial sums over a fixed number of contiguous chunks, added in chunk order.
 """
 
 from __future__ import annotations
@@ -181,23 +181,34 @@ def _node_vol(J, mat, k, ke, kc, QHold, tHold, QHnew):
 @njit(cache=True, parallel=True)
 def internal_forces(x, tri, grad0, A0, V0, node_ptr, node_elem, node_local, mat,
                     g, ge, gc, Qd_old, S_old, k, ke, kc, QH_old, tH_old,
-                    f, Qd_new, S_new, QH_new, tH_new, stress, Je, Jn, pn, fe, gx, Ae, we):
+                    f, Qd_new, S_new, QH_new, tH_new, stress, Je, Jn, pn, fe, gx, Ae, we, n_chunks=64):
     """Internal nodal forces f (P,2) of the assembly, element stresses and history.
 
+    The first pass (elements) and the last (node gather, stored-energy sum) run over
+    ``n_chunks`` contiguous element and node ranges, a number independent of the thread
+    count: the energy is summed in order within a chunk and the chunk sums in chunk order,
+    so it is bitwise the same for any number of threads.  (Recomputing F in the third
+    pass instead of storing the Kirchhoff stress and the current gradients was tried: 10 %
+    slower with the int32 connectivity.)
     Returns (stored energy [J/m], index of the first inverted element or -1)."""
     E = tri.shape[0]
     P = x.shape[0]
-    for e in prange(E):
-        # Kirchhoff stress into stress[e] first, turned into Cauchy below
-        w, J = _element_dev(x, tri[e, 0], tri[e, 1], tri[e, 2], grad0, e, mat, g, ge, gc, Qd_old, S_old, e,
-                            Qd_new, S_new, stress, gx, e)
-        Je[e] = J
-        if J > 0.0:
-            we[e] = w * A0[e]
-            Ae[e] = J * A0[e]
-    for e in range(E):
-        if Je[e] <= 0.0:
-            return 0.0, e
+    nch = n_chunks
+    first_bad = np.full(nch, -1, dtype=np.int64)
+    for c in prange(nch):  # contiguous element chunks: the first inverted element per chunk
+        for e in range(c * E // nch, (c + 1) * E // nch):
+            # Kirchhoff stress into stress[e] first, turned into Cauchy below
+            w, J = _element_dev(x, tri[e, 0], tri[e, 1], tri[e, 2], grad0, e, mat, g, ge, gc, Qd_old, S_old, e,
+                                Qd_new, S_new, stress, gx, e)
+            Je[e] = J
+            if J > 0.0:
+                we[e] = w * A0[e]
+                Ae[e] = J * A0[e]
+            elif J <= 0.0 and first_bad[c] < 0:
+                first_bad[c] = e
+    for c in range(nch):
+        if first_bad[c] >= 0:
+            return 0.0, first_bad[c]
     wn = np.empty(P)
     for n in prange(P):
         v = 0.0
@@ -226,20 +237,26 @@ def internal_forces(x, tri, grad0, A0, V0, node_ptr, node_elem, node_local, mat,
         stress[e, 1] = stress[e, 1] / J + pb
         stress[e, 2] = stress[e, 2] / J
         stress[e, 3] = stress[e, 3] / J + pb
-    for n in prange(P):
-        fx = 0.0
-        fy = 0.0
-        for q in range(node_ptr[n], node_ptr[n + 1]):
-            fx += fe[node_elem[q], node_local[q], 0]
-            fy += fe[node_elem[q], node_local[q], 1]
-        f[n, 0] = fx
-        f[n, 1] = fy
+    part = np.zeros(nch)
+    for c in prange(nch):  # node gather, and the stored energy summed per chunk
+        for n in range(c * P // nch, (c + 1) * P // nch):
+            fx = 0.0
+            fy = 0.0
+            for q in range(node_ptr[n], node_ptr[n + 1]):
+                fx += fe[node_elem[q], node_local[q], 0]
+                fy += fe[node_elem[q], node_local[q], 1]
+            f[n, 0] = fx
+            f[n, 1] = fy
+        t = 0.0
+        for e in range(c * E // nch, (c + 1) * E // nch):
+            t += we[e]
+        if not element_vol:
+            for n in range(c * P // nch, (c + 1) * P // nch):
+                t += wn[n]
+        part[c] = t
     total = 0.0
-    for e in range(E):
-        total += we[e]
-    if not element_vol:
-        for n in range(P):
-            total += wn[n]
+    for c in range(nch):  # chunk sums in chunk order: the same for any thread count
+        total += part[c]
     return total, -1
 
 
@@ -356,13 +373,17 @@ def tangent_coo(x, tri, grad0, A0, V0, node_ptr, node_elem, node_local, mat,
     return rows, cols, vals
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def particle_geometry(x, boundary_nodes, boundary_ptr, out):
     """Per particle from its ordered boundary polygon: out[:, 0] area (shoelace, equal to
     the sum of its triangle areas), out[:, 1:3] centroid, out[:, 3:5] x- and
-    y-projection lengths (max - min of the boundary coordinates)."""
+    y-projection lengths (max - min of the boundary coordinates).
+
+    Serial: the engine calls it every step (packing-fraction stage check) and the work (a
+    few tens of microseconds for 400 particles) is less than what a parallel region costs
+    on the shared machine."""
     n = boundary_ptr.size - 1
-    for p in prange(n):
+    for p in range(n):
         s = boundary_ptr[p]
         m = boundary_ptr[p + 1] - s
         a = 0.0
@@ -374,7 +395,7 @@ def particle_geometry(x, boundary_nodes, boundary_ptr, out):
         ymax = -1e300
         for i in range(m):
             i0 = boundary_nodes[s + i]
-            i1 = boundary_nodes[s + (i + 1) % m]
+            i1 = boundary_nodes[s + i + 1] if i + 1 < m else boundary_nodes[s]
             cr = x[i0, 0] * x[i1, 1] - x[i1, 0] * x[i0, 1]
             a += cr
             cx += (x[i0, 0] + x[i1, 0]) * cr
@@ -389,3 +410,20 @@ def particle_geometry(x, boundary_nodes, boundary_ptr, out):
         out[p, 2] = cy / (6.0 * a)
         out[p, 3] = xmax - xmin
         out[p, 4] = ymax - ymin
+
+
+@njit(cache=True)
+def particle_areas(x, boundary_nodes, boundary_ptr, out):
+    """out[p] = area of particle p, the shoelace sum of :func:`particle_geometry` (the same
+    operations in the same order, so bitwise its out[:, 0]) without the centroid and
+    projections: the packing fraction is checked every step."""
+    n = boundary_ptr.size - 1
+    for p in range(n):
+        s = boundary_ptr[p]
+        m = boundary_ptr[p + 1] - s
+        a = 0.0
+        for i in range(m):
+            i0 = boundary_nodes[s + i]
+            i1 = boundary_nodes[s + i + 1] if i + 1 < m else boundary_nodes[s]
+            a += x[i0, 0] * x[i1, 1] - x[i1, 0] * x[i0, 1]
+        out[p] = 0.5 * a

@@ -82,7 +82,7 @@ from numba import njit, prange
 
 from ..errors import ScenarioError, SimulationError
 from . import contact as C
-from .elements import internal_forces, particle_geometry, reference_geometry, tangent_coo
+from .elements import internal_forces, particle_areas, particle_geometry, reference_geometry, tangent_coo
 from .materials import Material, prony_coefficients
 from .mesh import FemMesh
 
@@ -92,6 +92,11 @@ ENERGY_KEYS = ("external", "internal_work", "frictional", "damping")
 #: 2-core machine waits for the second core (measured ~0.6 ms per call for 196 elements with
 #: 2 threads against 15 us with 1), far more than the work.
 PARALLEL_MIN_ELEMENTS = 20000
+
+#: number of node/element chunks of the parallel energy sums (step_energies, internal_forces):
+#: fixed, so that the order of the floating-point additions, and hence the result, does not
+#: depend on the thread count
+ENERGY_CHUNKS = 64
 
 
 @njit(cache=True, parallel=True)
@@ -116,27 +121,77 @@ def explicit_update(x, v, f_int, f_con, mass, dt, alpha, ref_a, ref_b, x_new, v_
             x_new[n, k] = x[n, k] + dt * vn
 
 
-@njit(cache=True)
-def step_energies(x_old, x_new, v_old, v_new, f_int_old, f_int_new, mass, dt, alpha, ref_a, ref_b):
+@njit(cache=True, parallel=True)
+def step_energies(x_old, x_new, v_old, v_new, f_int_old, f_int_new, mass, dt, alpha, ref_a, ref_b, n_chunks):
     """(internal work increment (trapezoidal), damping work alpha dt m (vbar - v_ref) . vbar,
-    kinetic energy, kinetic energy relative to v_ref at x_new) of one explicit step;
-    serial sums in node order (deterministic)."""
+    kinetic energy, kinetic energy relative to v_ref at x_new) of one explicit step.
+
+    Parallel over a fixed number ``n_chunks`` of contiguous node ranges (independent of the
+    thread count): serial sums in node order within a chunk, then the chunk sums added in
+    chunk order, so the result is bitwise the same for any number of threads.  (Each chunk
+    works on views of its node range: indexing the whole arrays with a computed range was
+    25 % slower.)"""
     P = x_old.shape[0]
+    part = np.zeros((n_chunks, 4))
+    for c in prange(n_chunks):
+        n0 = c * P // n_chunks
+        n1 = (c + 1) * P // n_chunks
+        xo = x_old[n0:n1]
+        xn = x_new[n0:n1]
+        vo = v_old[n0:n1]
+        vn = v_new[n0:n1]
+        fo = f_int_old[n0:n1]
+        fn = f_int_new[n0:n1]
+        ms = mass[n0:n1]
+        wi = 0.0
+        wd = 0.0
+        ke = 0.0
+        kf = 0.0
+        for n in range(n1 - n0):
+            m = ms[n]
+            for k in range(2):
+                wi += 0.5 * (fo[n, k] + fn[n, k]) * (xn[n, k] - xo[n, k])
+                vb = 0.5 * (vo[n, k] + vn[n, k])
+                vr = ref_a[k] + ref_b[k] * xo[n, k]
+                wd += alpha * dt * m * (vb - vr) * vb
+                ke += 0.5 * m * vn[n, k] * vn[n, k]
+                dv = vn[n, k] - (ref_a[k] + ref_b[k] * xn[n, k])
+                kf += 0.5 * m * dv * dv
+        part[c, 0] = wi
+        part[c, 1] = wd
+        part[c, 2] = ke
+        part[c, 3] = kf
     wi = 0.0
     wd = 0.0
     ke = 0.0
     kf = 0.0
-    for n in range(P):
-        m = mass[n]
-        for k in range(2):
-            wi += 0.5 * (f_int_old[n, k] + f_int_new[n, k]) * (x_new[n, k] - x_old[n, k])
-            vb = 0.5 * (v_old[n, k] + v_new[n, k])
-            vr = ref_a[k] + ref_b[k] * x_old[n, k]
-            wd += alpha * dt * m * (vb - vr) * vb
-            ke += 0.5 * m * v_new[n, k] * v_new[n, k]
-            dv = v_new[n, k] - (ref_a[k] + ref_b[k] * x_new[n, k])
-            kf += 0.5 * m * dv * dv
+    for c in range(n_chunks):
+        wi += part[c, 0]
+        wd += part[c, 1]
+        ke += part[c, 2]
+        kf += part[c, 3]
     return wi, wd, ke, kf
+
+
+@njit(cache=True, parallel=True)
+def element_dt(x, tri, rho, modulus, out):
+    """out[e] = h_e / c_e, the critical step of element e: h_e its smallest altitude
+    (2 area / longest edge, current configuration), c_e = sqrt(modulus / rho_e) its
+    dilatational wave speed (the same operations as the numpy form it replaced)."""
+    for e in prange(tri.shape[0]):
+        i0 = tri[e, 0]
+        i1 = tri[e, 1]
+        i2 = tri[e, 2]
+        e0x = x[i1, 0] - x[i0, 0]
+        e0y = x[i1, 1] - x[i0, 1]
+        e1x = x[i2, 0] - x[i1, 0]
+        e1y = x[i2, 1] - x[i1, 1]
+        e2x = x[i0, 0] - x[i2, 0]
+        e2y = x[i0, 1] - x[i2, 1]
+        lmax = max(np.sqrt(e0x * e0x + e0y * e0y), np.sqrt(e1x * e1x + e1y * e1y), np.sqrt(e2x * e2x + e2y * e2y))
+        area = 0.5 * abs(e0x * e1y - e0y * e1x)
+        h = 2.0 * area / lmax
+        out[e] = h / np.sqrt(modulus / rho[e])
 
 
 @contextmanager
@@ -214,6 +269,12 @@ class FemSystem:
         (self.grad0, self.A0, self.V0, self.node_ptr, self.node_elem,
          self.node_local) = reference_geometry(X, mesh.triangles)
         self.tri = mesh.triangles
+        # int32 copies of the connectivity for the per-step element kernel: index arrays are
+        # a large part of its memory traffic (11 % faster on the 400-disk box, same results)
+        itype = np.int32 if max(X.shape[0], 3 * self.tri.shape[0]) < 2 ** 31 - 1 else np.int64
+        self._tri_i = np.ascontiguousarray(self.tri, dtype=itype)
+        self._node_elem_i = self.node_elem.astype(itype)
+        self._node_local_i = self.node_local.astype(itype)
         self.mat = material.params(locking_reference)
         self.bnd_particle, self.l0, seg = C.boundary_tables(X, mesh.boundary_nodes, mesh.boundary_ptr)
         E = material.young / (1.0 - material.poisson ** 2)
@@ -270,7 +331,7 @@ class FemSystem:
         self._w = dict(Qd=np.zeros((Ne, ng, 4)), S=np.zeros((Ne, 4)), QH=np.zeros((P, nk)), tH=np.zeros(P),
                        stress=np.zeros((Ne, 4)), Je=np.zeros(Ne), Jn=np.zeros(P), pn=np.zeros(P),
                        fe=np.zeros((Ne, 3, 2)), gx=np.zeros((Ne, 3, 2)), Ae=np.zeros(Ne), we=np.zeros(Ne),
-                       bbox=np.zeros((mesh.n_particles, 7)))
+                       bbox=np.zeros((mesh.n_particles, 8)))
         self._prony_dt = -1.0
         with _threads_for(Ne, self.parallel_min_elements):
             self._evaluate(self.x, self.x, 0.0, np.zeros((W, 2)))
@@ -283,13 +344,9 @@ class FemSystem:
         return m.lam + 2.0 * m.mu if m.model == "neohookean" else m.bulk + 4.0 * m.mu / 3.0
 
     def _element_dt(self, x: np.ndarray, rho: np.ndarray) -> np.ndarray:
-        p = x[self.tri]
-        e = np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 1], p[:, 0] - p[:, 2]], axis=1)
-        lmax = np.linalg.norm(e, axis=2).max(axis=1)
-        area = 0.5 * np.abs(e[:, 0, 0] * e[:, 1, 1] - e[:, 0, 1] * e[:, 1, 0])
-        h = 2.0 * area / lmax
-        c = np.sqrt(self._wave_modulus() / rho)
-        return h / c
+        out = np.empty(self.tri.shape[0])
+        element_dt(x, self.tri, rho, float(self._wave_modulus()), out)
+        return out
 
     def stable_dt(self) -> float:
         """Critical central-difference step of the current configuration times safety."""
@@ -320,10 +377,10 @@ class FemSystem:
         m = self.material
         ge, gc, ke, kc = self._prony(dt)
         f_int = np.empty_like(x)
-        stored, bad = internal_forces(x, self.tri, self.grad0, self.A0, self.V0, self.node_ptr, self.node_elem,
-                                      self.node_local, self.mat, m.g, ge, gc, self.Qd, self.S, m.k, ke, kc,
+        stored, bad = internal_forces(x, self._tri_i, self.grad0, self.A0, self.V0, self.node_ptr, self._node_elem_i,
+                                      self._node_local_i, self.mat, m.g, ge, gc, self.Qd, self.S, m.k, ke, kc,
                                       self.QH, self.tH, f_int, w["Qd"], w["S"], w["QH"], w["tH"], w["stress"],
-                                      w["Je"], w["Jn"], w["pn"], w["fe"], w["gx"], w["Ae"], w["we"])
+                                      w["Je"], w["Jn"], w["pn"], w["fe"], w["gx"], w["Ae"], w["we"], ENERGY_CHUNKS)
         if bad >= 0:
             raise SimulationError(
                 f"step {self.step}: element {bad} of particle {int(self.mesh.element_particle[bad])} is inverted "
@@ -473,7 +530,8 @@ class FemSystem:
         self.v = v_new
         self._commit()
         t = self._trial
-        wi, wd, ke, kf = step_energies(x_old, x_new, v_old, v_new, fi, t["f_int"], self.mass, dt, a, ra, rb)
+        wi, wd, ke, kf = step_energies(x_old, x_new, v_old, v_new, fi, t["f_int"], self.mass, dt, a, ra, rb,
+                                       ENERGY_CHUNKS)
         self.energy["damping"] += wd
         self.energy["internal_work"] += wi
         dcell = self.cell - cell_old
@@ -709,4 +767,6 @@ class FemSystem:
         return float((ys.max() - ys.min()) * (xs.max() - xs.min()))
 
     def packing_fraction(self) -> float:
-        return float(self.particle_table()[:, 0].sum() / self.container_area())
+        area = np.empty(self.mesh.n_particles)
+        particle_areas(self.x, self.mesh.boundary_nodes, self.mesh.boundary_ptr, area)
+        return float(area.sum() / self.container_area())
