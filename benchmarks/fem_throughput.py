@@ -22,7 +22,8 @@ case-specific results.  Usage::
 
     PYTHONPATH=src python benchmarks/fem_throughput.py [--reduced] [--case small|lattice|box|all] [--threads N]
         [--quasistatic] [--max-steps N] [--damping-reference affine|absolute] [--target-dt S]
-        [--mass-scaling S] [--n-particles N] [--n-triangles N] [--phi-start PHI] [--curves FILE.npz]
+        [--mass-scaling S] [--n-particles N] [--n-triangles N] [--phi-start PHI] [--phi-target PHI]
+        [--damping ALPHA] [--wall-velocity V] [--curves FILE.npz]
 
 The box case damps the velocity relative to the affine wall-driven flow by default and
 reads the quasi-static comparison on the bottom (fixed) wall; ``cpu_s`` and
@@ -32,6 +33,13 @@ average before and after its timed loop (``loadavg_1min_start``, ``loadavg_1min_
 
 ``--max-steps N`` stops the box case after N steps and adds ``estimated_total_steps``
 and ``estimated_wall_s`` (extrapolated at the current step size; ``completed`` false).
+
+Options for the quasi-static check (validation/fem_engine.md (a)): ``--damping`` (the
+mass-proportional alpha [1/s], default 35), ``--wall-velocity`` (the fast run; the slow
+one runs at half of it), ``--phi-target`` (stop earlier, e.g. after the band just above
+jamming), ``--mass-scaling`` with ``--target-dt 0`` (uniform added mass).  With
+``--quasistatic`` the slow run's line also carries ``quasistatic_bins_bottom``: rows
+[bin start, fast, slow bottom-wall stress [Pa], relative difference] from the jamming bin up.
 """
 
 from __future__ import annotations
@@ -103,7 +111,8 @@ def small_case(threads: int, steps: int = 2000) -> dict:
 
 def box_scenario(reduced: bool, threads: int, velocity: float, seed: int = 1, damping_reference: str = "affine",
                  target_dt: float = 2e-5, n_particles: int = 0, n_triangles: int = 0,
-                 mass_scaling: float = 1.0, phi_start: float = 0.0) -> dict:
+                 mass_scaling: float = 1.0, phi_start: float = 0.0, damping: float = 35.0,
+                 phi_target: float = 0.0) -> dict:
     mu, nu = 0.15e6, 0.495
     n, ntri, phi0, target = (40, 100, 0.75, 0.86) if reduced else (400, 400, 0.80, 0.95)
     if n_particles:
@@ -111,12 +120,13 @@ def box_scenario(reduced: bool, threads: int, velocity: float, seed: int = 1, da
     if n_triangles:
         ntri = n_triangles
     phi0 = phi_start or phi0
+    target = phi_target or target
     return {"kind": "fem", "run": {"threads": threads, "seed": seed},
             "geometry": {"type": "box", "n_particles": n, "d_min": 0.01, "d_max": 0.015, "distribution": "volume",
                          "packing_fraction": phi0, "n_triangles": ntri},
             "material": {"young": 2 * mu * (1 + nu), "poisson": nu, "density": 1180.0},
             "contact": {"friction": 0.2, "wall_friction": 0.0},
-            "solver": {"type": "explicit", "damping": 35.0, "target_dt": target_dt, "mass_scaling": mass_scaling,
+            "solver": {"type": "explicit", "damping": damping, "target_dt": target_dt, "mass_scaling": mass_scaling,
                        "damping_reference": damping_reference},
             "loading": {"wall_velocity": velocity, "target_packing_fraction": target}}
 
@@ -171,6 +181,23 @@ def box_case(reduced: bool, threads: int, velocity: float = 0.035, max_steps: in
     return out, np.array(curve)
 
 
+def quasistatic_bins(c1: np.ndarray, c2: np.ndarray, threshold: float, width: float = 0.005) -> list:
+    """Rows [bin start, mean stress run 1, mean stress run 2, relative difference] of the
+    packing-fraction bins from the jamming point (first bin whose mean stress of run 2
+    exceeds ``threshold``) up."""
+    lo = min(c1[:, 0].min(), c2[:, 0].min())
+    hi = max(c1[:, 0].max(), c2[:, 0].max())
+    edges = np.arange(lo, hi + width, width)
+    rows = []
+    for a in edges:
+        s1 = c1[(c1[:, 0] >= a) & (c1[:, 0] < a + width), 1]
+        s2 = c2[(c2[:, 0] >= a) & (c2[:, 0] < a + width), 1]
+        if s1.size and s2.size and (rows or s2.mean() > threshold):
+            rows.append([round(float(a), 4), round(float(s1.mean()), 1), round(float(s2.mean()), 1),
+                         round(float(abs(s1.mean() - s2.mean()) / s2.mean()), 4)])
+    return rows
+
+
 def quasistatic_difference(c1: np.ndarray, c2: np.ndarray, threshold: float, width: float = 0.005) -> float:
     """Largest relative difference of the stress averaged in packing-fraction bins of
     ``width`` above the jamming point (first bin whose mean stress of the slower run
@@ -202,6 +229,12 @@ def main() -> None:
     ap.add_argument("--n-triangles", type=int, default=0, help="box case: override the triangles per disk")
     ap.add_argument("--mass-scaling", type=float, default=1.0, help="box case: uniform density factor [-]")
     ap.add_argument("--phi-start", type=float, default=0.0, help="box case: override the initial packing fraction")
+    ap.add_argument("--damping", type=float, default=35.0,
+                    help="box case: mass-proportional damping coefficient alpha [1/s] (solver.damping)")
+    ap.add_argument("--wall-velocity", type=float, default=0.035,
+                    help="box case: top-wall speed [m/s]; --quasistatic repeats at half of it")
+    ap.add_argument("--phi-target", type=float, default=0.0,
+                    help="box case: override the final packing fraction (e.g. stop after the band above jamming)")
     ap.add_argument("--curves", default="", help="box case: save the curves (phi, bottom, top stress, t) to this .npz")
     a = ap.parse_args()
     if a.case in ("small", "all"):
@@ -210,16 +243,18 @@ def main() -> None:
         print(json.dumps(lattice_case(a.threads)), flush=True)
     if a.case in ("box", "all"):
         kw = dict(damping_reference=a.damping_reference, target_dt=a.target_dt, n_particles=a.n_particles,
-                  n_triangles=a.n_triangles, mass_scaling=a.mass_scaling, phi_start=a.phi_start)
-        res, curve = box_case(a.reduced, a.threads, max_steps=a.max_steps, **kw)
+                  n_triangles=a.n_triangles, mass_scaling=a.mass_scaling, phi_start=a.phi_start, damping=a.damping,
+                  phi_target=a.phi_target)
+        res, curve = box_case(a.reduced, a.threads, velocity=a.wall_velocity, max_steps=a.max_steps, **kw)
         print(json.dumps(res), flush=True)
         if a.quasistatic:
-            res2, curve2 = box_case(a.reduced, a.threads, velocity=0.0175, max_steps=2 * a.max_steps, **kw)
+            res2, curve2 = box_case(a.reduced, a.threads, velocity=0.5 * a.wall_velocity, max_steps=2 * a.max_steps, **kw)
             E = 2 * 0.15e6 * 1.495
             res2["quasistatic_max_rel_diff_half_speed_bottom"] = quasistatic_difference(curve, curve2, 1e-3 * E)
             res2["quasistatic_max_rel_diff_half_speed_top"] = quasistatic_difference(curve[:, [0, 2]], curve2[:, [0, 2]],
                                                                                     1e-3 * E)
             res2["jamming_threshold_stress_Pa"] = 1e-3 * E
+            res2["quasistatic_bins_bottom"] = quasistatic_bins(curve, curve2, 1e-3 * E)
             print(json.dumps(res2), flush=True)
         if a.curves:
             np.savez(a.curves, fast=curve, slow=curve2 if a.quasistatic else np.zeros((0, 4)))

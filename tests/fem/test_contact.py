@@ -1,65 +1,13 @@
-"""Contact: Hertz line contact, Coulomb sliding, energy balance with friction."""
+"""Contact: Coulomb sliding, energy balance with friction (the Hertz line contact is in
+test_hertz.py)."""
 
 import numpy as np
-from scipy.optimize import least_squares
 
-from grainpress.fem import contact as C
 from grainpress.fem.materials import Material
 from grainpress.fem.mesh import assemble_disks
 from grainpress.fem.solvers import ContactSettings, FemSystem, Walls
 
 R = 0.01
-
-
-def _two_disks(ntri):
-    """Two equal disks stacked on x = 0 between a bottom and a top wall; the upper
-    disk's mesh is turned by half a boundary segment so that the two surfaces' nodes
-    interleave in the contact."""
-    m = assemble_disks(np.array([[0, R], [0, 3 * R]]), np.array([R, R]), ntri)
-    nb = m.boundary_ptr[1]
-    th = np.pi / nb
-    rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
-    sel = m.node_particle == 1
-    m.points[sel] = (m.points[sel] - [0, 3 * R]) @ rot.T + [0, 3 * R]
-    return m
-
-
-def test_two_disks_hertz_line_contact_half_width():
-    """Half-width a = sqrt(4 F R / (pi E*)), 1/R = 1/R1 + 1/R2, 1/E* = 2 (1 - nu^2)/E
-    (Johnson, Contact Mechanics, eq. 4.43).  The disks are compressed by 6e-4 m
-    (F/(E R) ~ 0.008, a/R ~ 0.1: small strain) with the implicit solver; sticking
-    friction keeps the stacked column from sliding sideways (identical elastic bodies
-    develop no tangential traction, so friction does not change the Hertz solution).
-    a is fitted to the nodal pressures p_i = 2 f_i / l_i (both passes sample the same
-    gap) with the Hertz profile p0 sqrt(1 - (x - xc)^2/a^2), p0 = 2F/(pi a).
-    The two-disk convention is the one of Johnson; a disk on a rigid plane (R = R1,
-    E* = E/(1 - nu^2)) gives the same a.  Tolerance 6%: the fitted a is 4-5% low (measured
-    0.960 at 1600 and 0.951 at 3200 triangles per disk), a systematic offset whose cause is
-    not identified: it does not depend on the penalty (10 or 40), on the mesh, or on the
-    load (a 4x smaller compression gives no better ratio), see validation/fem_engine.md."""
-    nu = 0.3
-    m = _two_disks(1600)
-    mat = Material(1e6, nu, density=1000.0)
-    walls = Walls(np.array([[0, 0.0], [0, 4 * R]]), np.array([[0, 1.0], [0, -1.0]]), np.array([[0, 0.0], [0, -6e-4]]))
-    s = FemSystem(m, mat, ContactSettings(penalty=10, friction=1.0, wall_friction=1.0), walls)
-    for _ in range(3):
-        s.implicit_step(1.0 / 3)
-    used = s.slot_code >= 0
-    f = s.slot_rec[:, :, C.C_FN][used]
-    node = np.broadcast_to(m.boundary_nodes[:, None], used.shape)[used]
-    l = np.broadcast_to(s.l0[:, None], used.shape)[used]
-    xs, p = s.x[node, 0], 2 * f / l
-    F = f.sum()
-    # equilibrium: the disk-disk force equals the wall force (0.5%: regularisation, tolerance)
-    assert abs(F - s.wall_force[1, 1]) < 5e-3 * F
-    a_hertz = np.sqrt(4 * F * (R / 2) * 2 * (1 - nu ** 2) / (np.pi * mat.young))
-
-    def res(q):
-        xc, a = q
-        return 2 * F / (np.pi * a) * np.sqrt(np.clip(1 - ((xs - xc) / a) ** 2, 0, None)) - p
-
-    fit = least_squares(res, [np.sum(xs * f) / F, a_hertz], x_scale=[R, R])
-    assert abs(fit.x[1] / a_hertz - 1) < 0.06
 
 
 def test_block_sliding_on_a_wall_at_mu_times_normal_force():
@@ -106,3 +54,41 @@ def test_energy_balance_with_friction_and_damping():
     pairs, length, per = s.contacts()
     assert pairs.shape[0] == 1 and length[0] > 0 and np.array_equal(per, [1, 1])
     assert np.all(s.wall_contacts() >= 2)
+
+
+def test_windowed_closest_segment_matches_full_scan():
+    """The windowed closest-segment search (start from the polar angle, index wrap-around
+    without integer division, first-node angle precomputed by bounding_boxes for the
+    unshifted master) finds the distance of a scan over all segments, for points near a
+    noisy, rotated ellipse (as a deformed disk) and for a periodic image shift.  Exact
+    equality: both evaluate the same segment distances, only the set scanned differs."""
+    from grainpress.fem.contact import _closest_segment, _segment_d2, bounding_boxes
+    rng = np.random.default_rng(7)
+    m = 60
+    t = np.sort(rng.uniform(0.0, 2 * np.pi, m)) + 1.3  # first node at an arbitrary angle
+    r = 1.0 + 0.02 * rng.standard_normal(m)
+    pts = np.column_stack([1.3 * r * np.cos(t), 0.8 * r * np.sin(t)]) @ np.array([[0.8, 0.6], [-0.6, 0.8]])
+    perm = rng.permutation(m + 5)[:m]  # boundary nodes are indices into a larger point array
+    x = rng.standard_normal((m + 5, 2))
+    x[perm] = pts
+    bn = perm.astype(np.int64)
+    bptr = np.array([0, m], dtype=np.int64)
+    bbox = np.zeros((1, 8))
+    bounding_boxes(x, bn, bptr, bbox)
+    cx, cy = bbox[0, 4], bbox[0, 5]
+    assert bbox[0, 7] == np.arctan2(x[bn[0], 1] - cy, x[bn[0], 0] - cx)
+    n_checked = 0
+    for sx, sy in ((0.0, 0.0), (2.7, -1.9)):
+        for _ in range(400):
+            j = rng.integers(m)
+            u = rng.uniform()
+            a, b = x[bn[j]], x[bn[(j + 1) % m]]
+            p = a + u * (b - a) + 0.05 * rng.standard_normal(2)  # near the boundary
+            px, py = p[0] + sx, p[1] + sy
+            d2, jb, xi = _closest_segment(x, bn, 0, m, px, py, sx, sy, cx + sx, cy + sy, bbox[0, 7])
+            full = min(_segment_d2(x, bn, 0, m, k, px, py, sx, sy)[0] for k in range(m))
+            assert 0 <= jb < m
+            assert d2 == full
+            assert _segment_d2(x, bn, 0, m, jb, px, py, sx, sy) == (d2, xi)
+            n_checked += 1
+    assert n_checked == 800

@@ -127,6 +127,50 @@ def unit_disk_mesh(n_triangles: int = 400, min_angle: float = 30.0) -> tuple[np.
     return p.copy(), t.copy()
 
 
+def refined_unit_disk_mesh(n_boundary: int, spots: np.ndarray, fine_radius: float = 0.1, growth: float = 0.3,
+                           min_angle: float = 30.0, n_pass: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """Mesh of the unit disk refined near given boundary angles (contact spots).
+
+    ``n_boundary`` equal boundary segments (length h0 = 2 pi / n_boundary, ordered first
+    as in :func:`unit_disk_mesh`); inside, the target element side is h0 within
+    ``fine_radius`` of the nearest spot (points on the unit circle at the angles
+    ``spots`` [rad]) and grows as h0 + growth (d - fine_radius) beyond.  The plain
+    :func:`unit_disk_mesh` grades from the whole boundary: its element size grows in
+    proportion to the depth, so refining the boundary does not refine the bulk at the
+    depth of a contact's stress field (a few contact half-widths).  Triangle's area
+    refinement (switch ``r`` with per-triangle maximum areas) is applied ``n_pass`` times.
+    """
+    if n_boundary < 8:
+        raise ScenarioError(f"mesh.n_boundary: at least 8 boundary segments (got {n_boundary})")
+    if not (fine_radius >= 0 and growth > 0):
+        raise ScenarioError(f"mesh: need fine_radius >= 0 and growth > 0 (got {fine_radius}, {growth})")
+    h0 = 2.0 * np.pi / n_boundary
+    t = 2.0 * np.pi * np.arange(n_boundary) / n_boundary
+    v = np.column_stack([np.cos(t), np.sin(t)])
+    seg = np.column_stack([np.arange(n_boundary), (np.arange(n_boundary) + 1) % n_boundary])
+    sp = np.atleast_1d(np.asarray(spots, dtype=np.float64))
+    sp = np.column_stack([np.cos(sp), np.sin(sp)])
+    out = triangle.triangulate({"vertices": v, "segments": seg}, f"pq{min_angle:g}Y")
+    for _ in range(n_pass):
+        c = np.asarray(out["vertices"])[np.asarray(out["triangles"])].mean(axis=1)
+        d = np.min(np.hypot(c[:, None, 0] - sp[None, :, 0], c[:, None, 1] - sp[None, :, 1]), axis=1)
+        side = h0 + growth * np.maximum(d - fine_radius, 0.0)
+        area = np.sqrt(3.0) / 4.0 * side ** 2
+        if np.all(np.abs(_signed_areas(np.asarray(out["vertices"]), np.asarray(out["triangles"]))) <= area):
+            break
+        out = triangle.triangulate({"vertices": out["vertices"], "segments": out["segments"],
+                                    "triangles": out["triangles"], "triangle_max_area": area},
+                                   f"rpq{min_angle:g}Ya")
+    pts = np.asarray(out["vertices"], dtype=np.float64)
+    tri = np.asarray(out["triangles"], dtype=np.int64)
+    if not np.allclose(pts[:n_boundary], v):
+        raise ScenarioError("mesh: Triangle reordered the boundary nodes; try another n_boundary")
+    a = _signed_areas(pts, tri)
+    flip = a < 0
+    tri[flip] = tri[flip][:, [0, 2, 1]]
+    return pts, tri
+
+
 def _signed_areas(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
     p0, p1, p2 = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
     return 0.5 * ((p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1]))
@@ -139,15 +183,19 @@ def n_boundary_of_unit_mesh(points: np.ndarray) -> int:
 
 def assemble_disks(centers: np.ndarray, radii: np.ndarray, n_triangles: int = 400,
                    min_angle: float = 30.0, cell: np.ndarray | None = None,
-                   box: np.ndarray | None = None) -> FemMesh:
-    """Mesh every disk (same unit mesh scaled by its radius) and join them into a FemMesh."""
+                   box: np.ndarray | None = None,
+                   unit_mesh: tuple[np.ndarray, np.ndarray] | None = None) -> FemMesh:
+    """Mesh every disk (same unit mesh scaled by its radius) and join them into a FemMesh.
+
+    ``unit_mesh`` (points, triangles) replaces :func:`unit_disk_mesh` (``n_triangles`` and
+    ``min_angle`` are then unused), e.g. a :func:`refined_unit_disk_mesh`."""
     centers = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
     radii = np.asarray(radii, dtype=np.float64).ravel()
     if centers.shape[0] != radii.size or radii.size == 0:
         raise ScenarioError("geometry: need one radius per disk centre and at least one disk")
     if np.any(radii <= 0):
         raise ScenarioError("geometry: disk radii must be > 0 m")
-    up, ut = unit_disk_mesh(n_triangles, min_angle)
+    up, ut = unit_disk_mesh(n_triangles, min_angle) if unit_mesh is None else unit_mesh
     nb = n_boundary_of_unit_mesh(up)
     n = radii.size
     npn, nel = up.shape[0], ut.shape[0]
