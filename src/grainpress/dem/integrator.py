@@ -30,7 +30,8 @@ domain, gap ``(x - p).n - r``), 1 cylinder (inner surface; axis point ``p``, uni
 ``n``, radius ``R``).  Linear or Hertz law as for pairs, with the wall as a body of its
 own stiffness (``k_w`` or ``2 E_w r`` per wall, in series with the particle's), its own
 friction (0 by default), history per (particle, wall).  The force each wall receives
-from the particles is summed per wall.
+from the particles is summed per wall, and so are the normal forces (signed, repulsive
+positive): for a cylinder, whose resultant is about zero, that sum is its radial load.
 """
 
 from __future__ import annotations

@@ -195,10 +195,11 @@ def _block_gather(lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, mat
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _block_law(nb, blk, hertz, damped, dt, g0, g1, g2):
     """Phase 2 (no indexed access, branch-free: the compiler vectorises it): the contact
-    law of the module docstring on the ``nb`` pairs lo.. of the block, reading the pair
-    constants ``pc`` and the history ``hist`` of pair lo + q directly and writing the new
-    history there.  Every column is computed; those that do not touch are masked to zero
-    (the history of a pair that does not touch is reset)."""
+    law of the module docstring on the ``nb`` columns of the block (pair constants and
+    history copied in by the caller; the new history is left in the ``_H`` fields).  Every
+    column is computed; those that do not touch are masked to zero (the history of a pair
+    that does not touch is reset).  Reading ``pc`` and ``hist`` here directly stops the
+    vectorisation (the compiler cannot rule out aliasing): 50 instead of 30 ns per pair."""
     cf = 2.0 / 3.0 if hertz else 1.0
     ce = 0.4 if hertz else 0.5
     for q in range(nb):
