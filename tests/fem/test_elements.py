@@ -6,7 +6,7 @@ import scipy.sparse as sp
 
 from grainpress.errors import ScenarioError, SimulationError
 from grainpress.fem.materials import Material, cauchy_stress_homogeneous
-from grainpress.fem.mesh import (assemble_disks, hexagonal_lattice_cell, mesh_quality, random_box_packing,
+from grainpress.fem.mesh import (assemble_disks, hexagonal_lattice_cell, mesh_quality, random_box_packing, sample_diameters,
                                  random_periodic_packing, square_lattice_cell, unit_disk_mesh)
 from grainpress.fem.solvers import FemSystem
 
@@ -60,6 +60,22 @@ def test_assemblies_porosity_and_no_overlap():
     assert pp.cell is not None and pp.n_particles == 6
     with pytest.raises(ScenarioError):
         random_box_packing(10, 0.01, 0.015, 0.9, 0.1)
+
+
+def test_normal_size_distribution_of_the_viscoelastic_study():
+    """d = 1.00 +/- 0.07 mm normal (d_min, d_max = mean -/+ one sd), truncated at 3 sd.
+    20,000 draws: the sample mean is within 4 standard errors (4 x 0.07/sqrt(2e4) =
+    2e-3 mm) and the sample sd within 2 % (its standard error is 0.5 %; the 3-sd
+    truncation lowers it by 1.4 %)."""
+    rng = np.random.default_rng(5)
+    d = sample_diameters(20000, 0.93e-3, 1.07e-3, "normal", rng)
+    assert abs(d.mean() - 1e-3) < 2e-6
+    assert abs(d.std() / 0.07e-3 - 1) < 0.02
+    assert d.min() >= 1e-3 - 3 * 0.07e-3 and d.max() <= 1e-3 + 3 * 0.07e-3
+    pp = random_periodic_packing(12, 0.93e-3, 1.07e-3, 0.6, distribution="normal", seed=1, n_triangles=30)
+    assert pp.n_particles == 12 and pp.cell is not None
+    with pytest.raises(ScenarioError, match="normal"):
+        sample_diameters(5, 0.2, 1.0, "normal", rng)
 
 
 @pytest.mark.parametrize("model", ["neohookean", "abaqus"])

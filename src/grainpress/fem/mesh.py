@@ -290,15 +290,30 @@ def _relax_overlaps(pos, rad, width, height, periodic, n_iter, tol):
 
 def sample_diameters(n: int, d_min: float, d_max: float, distribution: str,
                      rng: np.random.Generator) -> np.ndarray:
-    """Diameters uniform by number (pdf const) or by volume fraction (pdf ~ 1/D^2)."""
+    """Diameters uniform by number (pdf const) or by volume fraction (pdf ~ 1/D^2) on
+    [d_min, d_max], or ``normal``: mean (d_min + d_max)/2 and standard deviation
+    (d_max - d_min)/2, i.e. d_min, d_max = mean -/+ one standard deviation (the
+    viscoelastic study's "1.00 +/- 0.07 mm following a normal distribution"), truncated at
+    three standard deviations (redrawn)."""
     if not (0 < d_min <= d_max):
         raise ScenarioError(f"geometry: need 0 < d_min <= d_max (got {d_min}, {d_max})")
+    if distribution == "normal":
+        mean, sd = 0.5 * (d_min + d_max), 0.5 * (d_max - d_min)
+        if mean - 3.0 * sd <= 0.0:
+            raise ScenarioError(f"geometry: a normal distribution needs d_min > d_max/2 so that mean - 3 sd > 0 "
+                                f"(got d_min {d_min}, d_max {d_max})")
+        d = rng.normal(mean, sd, n)
+        bad = np.abs(d - mean) > 3.0 * sd
+        while bad.any():
+            d[bad] = rng.normal(mean, sd, int(bad.sum()))
+            bad = np.abs(d - mean) > 3.0 * sd
+        return d
     u = rng.random(n)
     if distribution == "number":
         return d_min + u * (d_max - d_min)
     if distribution == "volume":
         return 1.0 / (1.0 / d_min - u * (1.0 / d_min - 1.0 / d_max))
-    raise ScenarioError(f"geometry.distribution: 'number' or 'volume' (got {distribution!r})")
+    raise ScenarioError(f"geometry.distribution: 'number', 'volume' or 'normal' (got {distribution!r})")
 
 
 def _random_positions(diam, width, height, periodic, rng, gap):
@@ -336,8 +351,9 @@ def random_box_packing(n_particles: int, d_min: float, d_max: float, packing_fra
     rng = np.random.default_rng(seed)
     diam = sample_diameters(n_particles, d_min, d_max, distribution, rng)
     height = float(np.sum(np.pi * diam ** 2 / 4) / (packing_fraction * width))
-    if d_max > min(width, height):
-        raise ScenarioError(f"geometry: the box ({width} x {height:.4g} m) is smaller than d_max={d_max} m")
+    if diam.max() > min(width, height):
+        raise ScenarioError(f"geometry: the box ({width} x {height:.4g} m) is smaller than the largest disk "
+                            f"({diam.max():.4g} m; d_max = {d_max} m)")
     pos = _random_positions(diam, width, height, False, rng, gap)
     return assemble_disks(pos, 0.5 * diam, n_triangles, box=np.array([0.0, 0.0, width, height]))
 

@@ -56,7 +56,9 @@ class FemGeometry(Model):
     d_min: float = Field(0.01, gt=0, description="smallest diameter (box, random_periodic) [m]")
     d_max: float = Field(0.015, gt=0, description="largest diameter (box, random_periodic) [m]")
     diameter: float = Field(1e-3, gt=0, description="disk diameter (lattices, disk_between_plates) [m]")
-    distribution: Literal["number", "volume"] = Field("volume", description="size distribution uniform by number or by volume fraction")
+    distribution: Literal["number", "volume", "normal"] = Field(
+        "volume", description="size distribution: uniform by number or by volume fraction on [d_min, d_max], or normal "
+                              "with d_min, d_max = mean -/+ one standard deviation (truncated at 3 sd)")
     packing_fraction: float = Field(0.80, gt=0, lt=0.85, description="initial packing fraction (box, random_periodic) [-]")
     width: float | None = Field(None, gt=0, description="box width [m]; default: the 0.42 x 0.51 aspect ratio of the neo-Hookean study")
     n_triangles: int = Field(400, ge=12, le=100000, description="triangles per particle [-]")
