@@ -233,17 +233,24 @@ def broad_phase(bbox, margin, periodic, cell_x, cell_y):
 
 
 @njit(cache=True, inline="always")
-def _segment_d2(x, boundary_nodes, b0, m, j, px, py, sx, sy):
-    """Squared distance of (px, py) to boundary segment j (mod m) of the master that
-    starts at b0 (shifted by sx, sy), and the clamped projection parameter."""
-    # j mod m without an integer division (j is within (-m, 2m) in the local search; the
-    # general modulo stays as a fallback): the two divisions were most of the search cost
+def _wrap(j, m):
+    """j mod m without an integer division when j is within (-m, 2m), as in the local
+    segment search (the divisions were most of the search cost); the general modulo
+    otherwise."""
     if j < 0:
         j += m
     elif j >= m:
         j -= m
     if j < 0 or j >= m:
         j = j % m
+    return j
+
+
+@njit(cache=True, inline="always")
+def _segment_d2(x, boundary_nodes, b0, m, j, px, py, sx, sy):
+    """Squared distance of (px, py) to boundary segment j (mod m) of the master that
+    starts at b0 (shifted by sx, sy), and the clamped projection parameter."""
+    j = _wrap(j, m)
     jb = j + 1
     if jb == m:
         jb = 0
@@ -330,13 +337,7 @@ def _closest_segment(x, boundary_nodes, b0, m, px, py, sx, sy, cx, cy, th0_unshi
             hi = nhi
         else:
             break
-    if bk < 0:
-        bk += m
-    elif bk >= m:
-        bk -= m
-    if bk < 0 or bk >= m:
-        bk = bk % m
-    return best, bk, bxi
+    return best, _wrap(bk, m), bxi
 
 
 @njit(cache=True, parallel=True)

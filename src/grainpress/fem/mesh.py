@@ -84,15 +84,7 @@ def _triangulate_unit_disk(n_boundary: int, min_angle: float) -> tuple[np.ndarra
     v = np.column_stack([np.cos(t), np.sin(t)])
     seg = np.column_stack([np.arange(n_boundary), (np.arange(n_boundary) + 1) % n_boundary])
     out = triangle.triangulate({"vertices": v, "segments": seg}, f"pq{min_angle:g}Y")
-    pts = np.asarray(out["vertices"], dtype=np.float64)
-    tri = np.asarray(out["triangles"], dtype=np.int64)
-    if not np.allclose(pts[:n_boundary], v):
-        raise ScenarioError("mesh: Triangle reordered the boundary nodes; try another n_triangles")
-    # counter-clockwise orientation of every triangle
-    a = _signed_areas(pts, tri)
-    flip = a < 0
-    tri[flip] = tri[flip][:, [0, 2, 1]]
-    return pts, tri
+    return _triangle_mesh(out, v, "n_triangles")
 
 
 _UNIT_CACHE: dict[tuple[int, float], tuple[int, np.ndarray, np.ndarray]] = {}
@@ -161,12 +153,17 @@ def refined_unit_disk_mesh(n_boundary: int, spots: np.ndarray, fine_radius: floa
         out = triangle.triangulate({"vertices": out["vertices"], "segments": out["segments"],
                                     "triangles": out["triangles"], "triangle_max_area": area},
                                    f"rpq{min_angle:g}Ya")
+    return _triangle_mesh(out, v, "n_boundary")
+
+
+def _triangle_mesh(out, boundary: np.ndarray, knob: str) -> tuple[np.ndarray, np.ndarray]:
+    """Points and counter-clockwise triangles of a Triangle result whose first nodes must
+    be the given boundary nodes, in order (``knob``: the setting to change if not)."""
     pts = np.asarray(out["vertices"], dtype=np.float64)
     tri = np.asarray(out["triangles"], dtype=np.int64)
-    if not np.allclose(pts[:n_boundary], v):
-        raise ScenarioError("mesh: Triangle reordered the boundary nodes; try another n_boundary")
-    a = _signed_areas(pts, tri)
-    flip = a < 0
+    if not np.allclose(pts[:boundary.shape[0]], boundary):
+        raise ScenarioError(f"mesh: Triangle reordered the boundary nodes; try another {knob}")
+    flip = _signed_areas(pts, tri) < 0
     tri[flip] = tri[flip][:, [0, 2, 1]]
     return pts, tri
 
