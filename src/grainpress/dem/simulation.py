@@ -423,14 +423,16 @@ class Simulation:
                 if w.kind == "cylinder":
                     w.radius = float(sim._wradius[i])
         eps = 0.0
-        if sim.cell is not None and np.any(sim._grad != 0.0):
+        if sim.cell is not None and sim._grad.any():
             sim.cell.size = sim.cell.size * (1.0 + sim._grad * dt)
             eps = float(np.abs(sim.cell.size / sim._ref_size - 1.0).max())
         sim.step += 1
         sim.time += dt
         if p.n:
-            reach = 2.0 * float(p.radius.max()) + sim.skin
-            if 2.0 * math.sqrt(sim._info[0]) + eps * reach >= sim.skin:
+            moved = 2.0 * math.sqrt(sim._info[0])
+            if eps > 0.0:  # (the largest radius only matters for a deforming cell)
+                moved += eps * (2.0 * float(p.radius.max()) + sim.skin)
+            if moved >= sim.skin:
                 sim._needs_rebuild = True
 
     @staticmethod
