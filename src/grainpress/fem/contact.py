@@ -94,10 +94,9 @@ def bounding_boxes(x, boundary_nodes, boundary_ptr, out):
         out[p, 4] = cx
         out[p, 5] = cy
         out[p, 6] = np.sqrt(r2)
-        if out.shape[1] > 7:  # (narrow_phase needs the 8-column table)
-            v = boundary_nodes[boundary_ptr[p]]
-            # the same operations as the search with a zero image shift: (x + 0.0) - (c + 0.0)
-            out[p, 7] = np.arctan2((x[v, 1] + 0.0) - (cy + 0.0), (x[v, 0] + 0.0) - (cx + 0.0))
+        v = boundary_nodes[boundary_ptr[p]]
+        # the same operations as the search with a zero image shift: (x + 0.0) - (c + 0.0)
+        out[p, 7] = np.arctan2((x[v, 1] + 0.0) - (cy + 0.0), (x[v, 0] + 0.0) - (cx + 0.0))
 
 
 @njit(cache=True)
