@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from grainpress.dem import Material, Particles, PlaneWall, Simulation, open_box
+from grainpress.dem import Material, Particles, PlaneWall, Simulation, laws, open_box
 from grainpress.dem.packing import place_random
 from grainpress.errors import ScenarioError, SimulationError
 from grainpress.scenario import scenario_from_dict
@@ -129,3 +129,59 @@ def test_non_finite_position_is_reported():
     p.velocity[1, 0] = np.nan
     with pytest.raises(SimulationError, match="step 2: particle 1 has a non-finite position"):
         sim.run(1)
+
+
+def test_external_forces_read_only_when_set_and_dashpot_estimates_only_when_needed():
+    """The integrator skips ``force_ext`` when nothing can have set it and the predicted
+    velocities when no dashpot reads them; neither may change what a user sees.  A force
+    written into ``force_ext`` before ``run`` acts for exactly one step (then it is
+    cleared); an operation that adds a force every step is applied every step; a
+    dashpot that appears later starts from the half-step velocities."""
+    def free_sphere():
+        p = Particles.create([[0.0, 0.0, 0.0]], 1e-3, density=1000.0)
+        return Simulation(p, [Material(kn=1e2, friction=0.0)], dt=1e-4)
+    s = free_sphere()
+    m = s.particles.mass[0]
+    s.particles.force_ext[0, 0] = 2.0
+    s.run(5)
+    # one kick of F/m dt (1e-12: the round-off of a few multiply-adds)
+    assert s.particles.velocity[0, 0] == pytest.approx(2.0 / m * 1e-4, rel=1e-12)
+    assert not s.particles.force_ext.any()
+    s = free_sphere()
+
+    class Push:
+        name = "push"
+
+        def __call__(self, sim):
+            sim.particles.force_ext[0, 1] += 1.0
+
+    s.insert(Push(), before="contacts")
+    s.run(4)
+    assert s.particles.velocity[0, 1] == pytest.approx(4 * 1.0 / m * 1e-4, rel=1e-12)
+    # no dashpot anywhere: the estimates are not kept; a damped wall added later gets fresh ones
+    s = free_sphere()
+    assert not s._viscous
+    s.particles.velocity[0] = (0.0, 0.0, -0.3)
+    s.walls = [PlaneWall(point=(0, 0, -5e-3), normal=(0, 0, 1), beta_n=0.3)]
+    s._pack_walls()
+    assert s._viscous and np.array_equal(s.vest, s.particles.velocity)
+
+
+def test_energy_tracking_off_changes_nothing_but_the_pair_energy_terms():
+    """``track_energy=False`` skips the pair energy sums only: the trajectory is bitwise
+    the same, the kinetic energy and the Love-Weber sum are still there, and the pair
+    terms (and the balance) are NaN rather than a silently wrong number."""
+    a = _box_sim()
+    b = _box_sim(track_energy=False)
+    a.run(1500)
+    b.run(1500)
+    for x, y in zip(_fingerprint(a)[:4], _fingerprint(b)[:4]):
+        assert np.array_equal(x, y)
+    lw = slice(laws.ACC_STRESS, laws.ACC_STRESS + 6)  # the Love-Weber sum
+    assert np.array_equal(a.acc[lw], b.acc[lw])
+    ea, eb = a.energy(), b.energy()
+    assert eb["kinetic"] == ea["kinetic"] and ea["dissipated_friction"] > 0
+    assert np.isnan(eb["dissipated_friction"]) and np.isnan(eb["elastic_normal"]) and np.isnan(eb["balance"])
+    c = _box_sim()
+    c.set_state(b.get_state())  # an incomplete record stays incomplete after a restore
+    assert np.isnan(c.energy()["balance"])

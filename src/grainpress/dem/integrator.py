@@ -78,7 +78,7 @@ def advance_particles(
     facc, tacc, row_ptr, rows,
     wtype, wpoint, wnormal, wradius, wvel, wrvel, wkn, wks, wkmode, wmu, wbn, wbs, westar, wgstar, whist,
     law, gravity, local_damping, dt, vel_grad, origin, ref_pos, ref_scale,
-    chunk, partial, acc, wall_force, wall_normal, info,
+    chunk, partial, acc, wall_force, wall_normal, info, use_ext=True, store_est=True,
 ):
     """One leapfrog step of every particle (see the module docstring).
 
@@ -86,7 +86,12 @@ def advance_particles(
     part excluded), [1] first particle with a non-finite position (-1 if none), [2]
     largest particle-wall overlap / radius, [3] its particle.  ``wall_force`` (W, 3)
     receives the force of the particles on each wall, ``wall_normal`` (W,) the sum of
-    their normal force magnitudes (for a cylinder, the radial load of its pressure)."""
+    their normal force magnitudes (for a cylinder, the radial load of its pressure).
+
+    ``use_ext`` False: ``force_ext``/``torque_ext`` are known to be zero and are neither
+    read nor cleared.  ``store_est`` False: no dashpot needs the predicted velocities
+    (no viscous damping anywhere), ``vest``/``west`` are left as they are.  Both only
+    save memory traffic; the trajectory is the same."""
     n = pos.shape[0]
     nw = wtype.shape[0]
     nch = (n + chunk - 1) // chunk
@@ -116,12 +121,19 @@ def advance_particles(
             ri = radius[i]
             # external forces, then the contact domains' sums in domain order (see
             # grainpress.dem.laws.contact_forces)
-            F0 = force_ext[i, 0]
-            F1 = force_ext[i, 1]
-            F2 = force_ext[i, 2]
-            T0 = torque_ext[i, 0]
-            T1 = torque_ext[i, 1]
-            T2 = torque_ext[i, 2]
+            F0 = 0.0
+            F1 = 0.0
+            F2 = 0.0
+            T0 = 0.0
+            T1 = 0.0
+            T2 = 0.0
+            if use_ext:
+                F0 = force_ext[i, 0]
+                F1 = force_ext[i, 1]
+                F2 = force_ext[i, 2]
+                T0 = torque_ext[i, 0]
+                T1 = torque_ext[i, 1]
+                T2 = torque_ext[i, 2]
             for q in range(row_ptr[i], row_ptr[i + 1]):
                 r = rows[q]
                 F0 += facc[r, 0]
@@ -286,12 +298,13 @@ def advance_particles(
             torque[i, 0] = T0
             torque[i, 1] = T1
             torque[i, 2] = T2
-            force_ext[i, 0] = 0.0
-            force_ext[i, 1] = 0.0
-            force_ext[i, 2] = 0.0
-            torque_ext[i, 0] = 0.0
-            torque_ext[i, 1] = 0.0
-            torque_ext[i, 2] = 0.0
+            if use_ext:
+                force_ext[i, 0] = 0.0
+                force_ext[i, 1] = 0.0
+                force_ext[i, 2] = 0.0
+                torque_ext[i, 0] = 0.0
+                torque_ext[i, 1] = 0.0
+                torque_ext[i, 2] = 0.0
             fl = flags[i]
             if fl == 0:
                 F0 += mi * gx
@@ -300,18 +313,25 @@ def advance_particles(
                 inv_m = 1.0 / mi
                 inv_i = 1.0 / inertia[i]
                 ii = inertia[i]
-                v0, vest[i, 0], b0, h0 = _kick(vel[i, 0], F0, inv_m, dt, dl)
-                v1, vest[i, 1], b1, h1 = _kick(vel[i, 1], F1, inv_m, dt, dl)
-                v2, vest[i, 2], b2, h2 = _kick(vel[i, 2], F2, inv_m, dt, dl)
+                v0, e0, b0, h0 = _kick(vel[i, 0], F0, inv_m, dt, dl)
+                v1, e1, b1, h1 = _kick(vel[i, 1], F1, inv_m, dt, dl)
+                v2, e2, b2, h2 = _kick(vel[i, 2], F2, inv_m, dt, dl)
                 vel[i, 0] = v0
                 vel[i, 1] = v1
                 vel[i, 2] = v2
-                w0, west[i, 0], c0, k0 = _kick(angvel[i, 0], T0, inv_i, dt, dl)
-                w1, west[i, 1], c1, k1 = _kick(angvel[i, 1], T1, inv_i, dt, dl)
-                w2, west[i, 2], c2, k2 = _kick(angvel[i, 2], T2, inv_i, dt, dl)
+                w0, u0, c0, k0 = _kick(angvel[i, 0], T0, inv_i, dt, dl)
+                w1, u1, c1, k1 = _kick(angvel[i, 1], T1, inv_i, dt, dl)
+                w2, u2, c2, k2 = _kick(angvel[i, 2], T2, inv_i, dt, dl)
                 angvel[i, 0] = w0
                 angvel[i, 1] = w1
                 angvel[i, 2] = w2
+                if store_est:
+                    vest[i, 0] = e0
+                    vest[i, 1] = e1
+                    vest[i, 2] = e2
+                    west[i, 0] = u0
+                    west[i, 1] = u1
+                    west[i, 2] = u2
                 s_grav += mi * (gx * b0 + gy * b1 + gz * b2) * dt
                 s_kt += 0.5 * mi * (b0 * b0 + b1 * b1 + b2 * b2)
                 s_kr += 0.5 * ii * (c0 * c0 + c1 * c1 + c2 * c2)

@@ -92,13 +92,14 @@ class Simulation:
     refused), ``skin`` [m] of the Verlet list (default 0.2 x the mean radius),
     ``max_overlap`` (fraction of the smaller radius that stops the run),
     ``reorder_every`` (rebuilds between spatial sorts; 0 = never), ``chunk`` (pairs per
-    reduction chunk), ``domains`` (contact domains, see the module docstring).
+    reduction chunk), ``domains`` (contact domains, see the module docstring),
+    ``track_energy`` (the pair energy terms, see :meth:`energy`).
     """
 
     def __init__(self, particles: Particles, materials: list[Material], law: str = "linear", walls=(), cell: PeriodicCell | None = None,
                  gravity=(0.0, 0.0, 0.0), local_damping: float = 0.0, dt: float | None = None, dt_safety: float = 0.2,
                  skin: float | None = None, max_overlap: float = 0.25, reorder_every: int = 20, chunk: int = 2048,
-                 domains: int = 8,
+                 domains: int = 8, track_energy: bool = True,
                  hertz_reference_overlap: float = 0.01):
         self.particles = particles
         self.materials = list(materials)
@@ -123,6 +124,11 @@ class Simulation:
         #: fixed default lets up to 8 threads share the contact kernel
         self.domains = int(domains)
         self.threads: int | None = None
+        #: compute the pair energies, friction and viscous dissipation and the cell's
+        #: work every step (as YADE's ``O.trackEnergy``); off, the contact kernel skips
+        #: them (about 4% of a step) and :meth:`energy` reports them as NaN
+        self.track_energy = bool(track_energy)
+        self._energy_complete = self.track_energy
         #: callables ``hook(order, inverse)`` run after a spatial reordering (new row k is
         #: old row ``order[k]``; old index i is now ``inverse[i]``): extensions that keep
         #: particle indices (bonds, tracked sets) remap them here; ``particles.id`` keeps
@@ -182,6 +188,9 @@ class Simulation:
         #: predicted on-step velocities and spins, read by the next force evaluation
         self.vest = particles.velocity.copy()
         self.west = particles.angular_velocity.copy()
+        self._set_viscous()
+        #: external forces left by user code between runs (see ``run``)
+        self._ext_pending = False
         self._set_domains()
         self._ppartial = np.zeros(((n + self.chunk - 1) // self.chunk + 1, _it._NP + 4 * len(self.walls)))
         self.operations: list[Any] = [
@@ -239,10 +248,23 @@ class Simulation:
                     gs[i, j] = 1.0 / (2 * (2 - m.poisson) * (1 + m.poisson) / m.young + 2 * (2 - x.poisson) * (1 + x.poisson) / x.young)
         self._westar = es
         self._wgstar = gs
+        if hasattr(self, "vest"):
+            self._set_viscous()
         self.whist = np.zeros((self.particles.n, nw, 3))
         self.wall_force = np.zeros((nw, 3))
         #: per wall, the sum of the particles' normal contact forces on it [N]
         self.wall_normal_force = np.zeros(nw)
+
+    def _set_viscous(self):
+        """Whether any dashpot (pair or wall) needs the predicted on-step velocities
+        ``vest``/``west``; the integrator stores them only then.  When dashpots appear
+        later (walls re-packed), the estimates restart from the half-step velocities, as
+        at the start."""
+        viscous = bool(self._bn.any() or self._bs.any() or self._wbn.any() or self._wbs.any())
+        if viscous and not getattr(self, "_viscous", True):
+            self.vest = self.particles.velocity.copy()
+            self.west = self.particles.angular_velocity.copy()
+        self._viscous = viscous
 
     def _cell_size(self):
         return self.cell.size if self.cell is not None else np.ones(3)
@@ -291,6 +313,14 @@ class Simulation:
         self.operations.insert(k, op)
         return op
 
+    def _custom_ops(self) -> bool:
+        """Whether any operation besides the built-in ones runs (it may add to
+        ``force_ext``/``torque_ext``, which the integrator then reads and clears)."""
+        for o in self.operations:
+            if not (type(o) is _Op and o._fn in _BUILTIN):
+                return True
+        return False
+
     def remove(self, name: str):
         self.operations = [o for o in self.operations if getattr(o, "name", None) != name]
 
@@ -308,6 +338,9 @@ class Simulation:
         old = numba.get_num_threads()
         want = self.threads if self.threads is not None else (1 if self.particles.n < self.parallel_threshold else old)
         numba.set_num_threads(max(1, min(int(want), numba.config.NUMBA_NUM_THREADS)))
+        p = self.particles
+        # external forces set by user code before this call act on the first step
+        self._ext_pending = bool(p.force_ext.any() or p.torque_ext.any())
         try:
             for _ in range(int(steps)):
                 for op in ops:
@@ -385,8 +418,10 @@ class Simulation:
             sim._mu, sim._bn, sim._bs, sim._es, sim._gs, sim._law_id,
             sim._periodic(), sim._cell_size(), sim._grad, sim.dt,
             sim.hist, _NO_OUT, sim.chunk, sim._cpartial, sim.acc, sim._worst,
-            sim._facc, sim._tacc, getattr(sim, "pair_skip", None), sim._dom, sim._pc,
+            sim._facc, sim._tacc, getattr(sim, "pair_skip", None), sim._dom, sim._pc, sim.track_energy,
         )
+        if not sim.track_energy:
+            sim._energy_complete = False
 
     @staticmethod
     def _op_walls(sim):
@@ -413,7 +448,9 @@ class Simulation:
             sim._wmu, sim._wbn, sim._wbs, sim._westar, sim._wgstar, sim.whist,
             sim._law_id, sim.gravity, sim.local_damping, sim.dt, sim._grad, sim._origin(), sim._ref_pos, ref_scale,
             sim.chunk, sim._ppartial, sim.acc, sim.wall_force, sim.wall_normal_force, sim._info,
+            sim._ext_pending or sim._custom_ops(), sim._viscous,
         )
+        sim._ext_pending = False
         dt = sim.dt
         if len(sim.walls):
             sim._wpoint += sim._wvel * dt
@@ -478,6 +515,9 @@ class Simulation:
             "work_cell": a[_laws.ACC_CELL_WORK],
         }
         e = {k: float(v) for k, v in e.items()}
+        if not self._energy_complete:  # pair terms not tracked over the whole run
+            for k in ("elastic_normal", "elastic_tangential", "dissipated_friction", "dissipated_viscous", "work_cell"):
+                e[k] = math.nan
         e["kinetic"] = e["kinetic_translational"] + e["kinetic_rotational"]
         e["elastic"] = e["elastic_normal"] + e["elastic_tangential"] + e["elastic_wall"]
         e["dissipated"] = e["dissipated_friction"] + e["dissipated_viscous"] + e["dissipated_local"]
@@ -537,7 +577,7 @@ class Simulation:
             "wall_radius": self._wradius.copy(), "wall_vel": self._wvel.copy(), "wall_rvel": self._wrvel.copy(),
             "grad": self._grad.copy(), "worst": self._worst.copy(), "info": self._info.copy(),
             "step": int(self.step), "time": float(self.time), "dt": float(self.dt), "rebuilds": int(self.rebuilds),
-            "needs_rebuild": int(self._needs_rebuild),
+            "needs_rebuild": int(self._needs_rebuild), "energy_complete": int(self._energy_complete),
         })
         if self.cell is not None:
             st["cell.size"] = self.cell.size.copy()
@@ -590,8 +630,13 @@ class Simulation:
         self.dt = float(st["dt"])
         self.rebuilds = int(st["rebuilds"])
         self._needs_rebuild = bool(int(st["needs_rebuild"]))
+        self._energy_complete = bool(int(st.get("energy_complete", 1))) and self.track_energy
         if self.cell is not None:
             self.cell.size = np.array(st["cell.size"], float)
         self._cpartial = np.zeros(((self.pairs.shape[0] + self.chunk - 1) // self.chunk + 1, 14))
         self._set_domains()
         self._ppartial = np.zeros(((n + self.chunk - 1) // self.chunk + 1, _it._NP + 4 * nw))
+
+
+_BUILTIN = (Simulation._op_search, Simulation._op_contacts, Simulation._op_walls, Simulation._op_integrate,
+            Simulation._op_check)
