@@ -75,7 +75,7 @@ ACC_CONTACTS = 5  # current number of touching pairs
 ACC_STRESS = 6  # 6 slots: Love-Weber sum f (x) d: xx yy zz yz xz xy [N m]
 N_CONTACT_ACC = 12
 _NO_SKIP = np.zeros(0, dtype=np.uint8)
-_NO_ROWS = np.zeros((0, 2), dtype=np.int64)
+_NO_ROWS = np.zeros((0, 2), dtype=np.int32)
 
 
 def series(k1, k2):
@@ -495,7 +495,7 @@ def _domain_rows(pairs, dom_chunk, chunk, n):
     count = np.zeros(n + 1, dtype=np.int64)
     touched = np.empty(n, dtype=np.int64)
     dom_off = np.zeros(nd + 1, dtype=np.int64)
-    pair_rows = np.empty((m, 2), dtype=np.int64)
+    pair_rows = np.empty((m, 2), dtype=np.int32)  # (int32: less to stream per pair)
     # pass 1: rows of each domain, pair rows, and how many domains touch each particle
     for d in range(nd):
         lo = dom_chunk[d] * chunk
@@ -520,7 +520,7 @@ def _domain_rows(pairs, dom_chunk, chunk, n):
     # particle, so one sweep over the domains' rows fills them in order)
     ptr = np.cumsum(count)
     fill = ptr[:n].copy()
-    rows = np.empty(dom_off[nd], dtype=np.int64)
+    rows = np.empty(dom_off[nd], dtype=np.int32)
     mark[:] = -1
     for d in range(nd):
         lo = dom_chunk[d] * chunk
