@@ -10,11 +10,17 @@ Prints one JSON line: wall_s, n_particles, dt, particle_steps_per_s, initial_por
 peak_axial_stress_pa, axial_strain_at_peak, plus steps, density_scaling, threads.
 
     python benchmarks/coke_s1_triaxial.py [--strain 0.15] [--rows rows.npz] [--threads 1]
+        [--keep-saves] [--snapshots DIR [--snapshot-strain 0.01]]
 
-Measured on this 2-core machine (shared with other jobs), 1 thread: wall_s 259.5,
-3000 particles, dt 1.92e-5 s, 205,500 steps, 2.4e6 particle-steps/s, initial porosity
-0.440, peak axial stress 206 kPa at 14.7% (209 kPa at 15.0% once the row recorded at
-the end of the last stage is counted, fixed since; plateau ~197 kPa; paper 203 kPa).
+``--snapshots`` writes an HDF5 snapshot (grainpress.io.snapshots, plus a ``lab`` group
+with the strains and stresses) every ``--snapshot-strain`` of axial strain during the
+triaxial stages, for the micro-strain / band analysis of validation/coke_triaxial.md.
+
+Measured on this 2-core machine (load average 3.2: another helper's job on the other
+core), 1 thread, with --keep-saves and 16 snapshots: wall_s 169.6, 3000 particles,
+dt 1.92e-5 s, 205,800 steps, 3.6e6 particle-steps/s, initial porosity 0.441, largest
+axial stress 198 kPa at 15.0% (plateau ~190 kPa; paper 203 kPa).  The consolidation
+alone: 49,800 steps, 25 s.
 """
 
 from __future__ import annotations
@@ -35,6 +41,17 @@ from grainpress.scenario import load_scenario  # noqa: E402
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
+def _snapshot(eng, directory: str) -> None:
+    """Snapshot of the engine plus the lab state (strains, stresses) as ``lab``; the time
+    spent here is part of ``wall_s`` (a few ms per snapshot)."""
+    from grainpress.io.snapshots import write_snapshot
+
+    snap = eng.snapshot()
+    snap["lab"] = {"strain": eng.strains(), "stress": eng.stresses(), "stage": int(eng.stage_index),
+                   "porosity": float(eng.porosity())}
+    write_snapshot(directory, snap)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--scenario", default=os.path.join(HERE, "..", "scenarios", "coke", "s1_triaxial.toml"))
@@ -43,6 +60,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--record-every", type=int, default=2000)
     ap.add_argument("--keep-saves", action="store_true", help="keep the save stages of the scenario (probe states)")
+    ap.add_argument("--snapshots", default=None, help="write HDF5 snapshots during shear to this directory")
+    ap.add_argument("--snapshot-strain", type=float, default=0.01, help="axial-strain interval of the snapshots [-]")
     args = ap.parse_args()
     sc = load_scenario(args.scenario)
     stages = [s for s in sc.stages if args.keep_saves or s.type != "save"]
@@ -55,9 +74,16 @@ def main() -> None:
         warnings.simplefilter("ignore")
         eng = sc.build()
         step0 = eng.step
+        next_snap = 0.0
         while not eng.finished:
             eng.advance(args.record_every)
             eng.record()
+            if args.snapshots and not eng.finished and eng.stages[eng.stage_index].type == "triaxial" \
+                    and eng.strains()[2] >= next_snap - 1e-9:
+                _snapshot(eng, args.snapshots)
+                next_snap = round(eng.strains()[2] / args.snapshot_strain + 1.0) * args.snapshot_strain
+        if args.snapshots:
+            _snapshot(eng, args.snapshots)
     wall = time.perf_counter() - t0
     s = eng.summary()
     steps = eng.step - step0

@@ -2,7 +2,20 @@
 
     python benchmarks/coke_s1_triaxial.py --keep-saves --rows s1_rows.npz
     python benchmarks/coke_s1_triaxial.py --scenario scenarios/coke/s2_triaxial.toml --rows s2_rows.npz
-    python validation/coke_triaxial_figures.py --s1 s1_rows.npz --s2 s2_rows.npz --probes probes_A.json probes_B.json ...
+    python validation/coke_triaxial_figures.py --s1 s1_rows.npz --s2 s2_rows.npz --s3 s3_rows.npz \
+        --probes probes_A.json probes_B.json ... \
+        --bands runs/coke/snapshots/S1 runs/coke/snapshots/S3 --band-labels S1 S3 --band-json bands.json
+
+Band angles (Figs. 15-17 of the study): for every snapshot of a shear run, the
+micro-strain (eqs. 19-21, ``snapshot_micro_strain``) from the first snapshot of the run
+(cumulative, as the study's contours) and over the last ``--band-window`` of axial strain
+(incremental: where the specimen deforms *now*), the equivalent deviatoric and the
+volumetric (compaction positive) invariants, particles on the convex hull or within two
+diameters of a wall left out (see ``band_series``), and
+``detect_band`` on each field at the particles' current positions.  A band is reported
+with its significance: its score over the mean + 3 std of the scores of the same field
+shuffled among the particles (5 shuffles; a ratio < 1 means that a random field gives as
+good a "band").
 """
 
 import argparse
@@ -24,32 +37,124 @@ def shear(rows):
     return {k: v[sel] for k, v in r.items()}
 
 
+def _wall_distance(snap):
+    """Distance of every particle centre to the nearest plane wall of the snapshot [m]."""
+    w = snap["walls"]
+    x = snap["particles"]["position"]
+    d = np.full(x.shape[0], np.inf)
+    for kind, pt, nrm in zip(w["kind"], w["point"], w["normal"]):
+        if str(kind) == "plane":
+            d = np.minimum(d, np.abs((x - pt) @ (nrm / np.linalg.norm(nrm))))
+    return d
+
+
+def band_series(directory, window=0.02, shuffles=5, seed=0, wall_layer=2.0):
+    """Band angle per snapshot (see the module docstring); a list of dicts.  Particles
+    closer than ``wall_layer`` diameters to a wall (in the current snapshot) are left
+    out: next to a flat rigid wall the tessellation is made of flat tetrahedra and the
+    layer's micro-strain differs from the bulk, which otherwise wins as a "band" parallel
+    to the wall (0 or 90 degrees, one scan bin thick)."""
+    from grainpress.analysis import detect_band, snapshot_micro_strain, strain_invariants
+    from grainpress.io.snapshots import list_snapshots, read_snapshot
+
+    snaps = [read_snapshot(p) for _, p in list_snapshots(directory)]
+    if len(snaps) < 2:
+        raise SystemExit(f"{directory}: needs at least two snapshots")
+    eps = np.array([float(np.asarray(sn["lab"]["strain"])[2]) for sn in snaps])
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(1, len(snaps)):
+        row = {"axial_strain": float(eps[k])}
+        j = int(np.searchsorted(eps, eps[k] - window + 1e-9))
+        j = min(j, k - 1)
+        for kind, ref in (("cumulative", snaps[0]), ("incremental", snaps[j])):
+            ms = snapshot_micro_strain(ref, snaps[k])
+            inv = strain_invariants(ms["strain"])
+            cur = snaps[k]["particles"]
+            order = np.argsort(cur["id"])
+            pos = cur["position"][order][np.searchsorted(cur["id"][order], ms["id"])]
+            dw = _wall_distance(snaps[k])[order][np.searchsorted(cur["id"][order], ms["id"])]
+            near = ms["boundary"] | (dw < wall_layer * 2.0 * float(np.median(cur["radius"])))
+            for field, val in (("deviatoric", inv["deviatoric"]), ("volumetric", inv["volumetric"])):
+                v = np.where(near, np.nan, val)
+                b = detect_band(pos, v)
+                fin = np.isfinite(v)
+                null = []
+                for _ in range(shuffles):
+                    vs = v.copy()
+                    vs[fin] = rng.permutation(v[fin])
+                    null.append(detect_band(pos, vs).score)
+                null = np.array(null)
+                row[f"{kind}_{field}"] = {
+                    "angle_deg": round(b.angle_deg, 1), "azimuth_deg": round(b.azimuth_deg, 0),
+                    "thickness_mm": round(1e3 * b.thickness, 1), "score": round(b.score, 2),
+                    "significance": round(b.score / (null.mean() + 3 * null.std()), 2),
+                    "window": [float(eps[0]), float(eps[k])] if kind == "cumulative" else [float(eps[j]), float(eps[k])]}
+        out.append(row)
+    return out
+
+
+def band_figure(series, labels, path):
+    fig, axs = plt.subplots(1, 2, figsize=(10, 4), dpi=100, sharey=True)
+    for x, kind in zip(axs, ("cumulative", "incremental")):
+        for ser, lab in zip(series, labels):
+            e = np.array([r["axial_strain"] for r in ser])
+            for field, mk in (("deviatoric", "o-"), ("volumetric", "s--")):
+                a = np.array([r[f"{kind}_{field}"]["angle_deg"] for r in ser])
+                sig = np.array([r[f"{kind}_{field}"]["significance"] for r in ser])
+                line, = x.plot(e, a, mk, ms=4, label=f"{lab} {field}")
+                x.plot(e[sig < 1], a[sig < 1], "x", color="k", ms=7)
+        x.axhline(47, color="C0", lw=0.8, ls=":", label="paper S1: 47 deg (start)")
+        x.axhline(0, color="C0", lw=0.8, ls="-.", label="paper S1: ~0 deg (end)")
+        x.axhline(42, color="C1", lw=0.8, ls=":", label="paper S3: 42 deg at 0.10")
+        x.axhline(18, color="C1", lw=0.8, ls="-.", label="paper S3: 18 deg (end)")
+        x.set_xlabel("axial strain [-]")
+        x.set_title(f"{kind} micro-strain (x: not above shuffled noise)", fontsize=9)
+        x.grid(alpha=0.3)
+    axs[0].set_ylabel("band angle to the plane normal to the axis [deg]")
+    axs[1].legend(fontsize=6, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--s1")
     ap.add_argument("--s2")
     ap.add_argument("--probes", nargs="*", default=[])
     ap.add_argument("--labels", nargs="*", default=[])
+    ap.add_argument("--variant-labels", nargs="*", default=[])
+    ap.add_argument("--show-subtracted", action="store_true", help="also draw the creep-subtracted curves")
+    ap.add_argument("--s3")
+    ap.add_argument("--bands", nargs="*", default=[], help="snapshot directories of shear runs")
+    ap.add_argument("--band-labels", nargs="*", default=[])
+    ap.add_argument("--band-window", type=float, default=0.02)
+    ap.add_argument("--band-json", default=None, help="write the band series here")
     a = ap.parse_args()
+    # the study's unstable cones (section 4.1), by panel label
+    a.paper_cones = {"A1": [], "B1": [(225, 248)], "C1": [(227, 254)], "A3": [], "B3": [(229, 231)], "C3": [(226, 253)]}
     OUT.mkdir(exist_ok=True)
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4), dpi=100)
-    for f, name, pk in ((a.s1, "S1 (100 kPa)", 203), (a.s2, "S2 (250 kPa)", 511)):
-        if not f:
-            continue
-        r = shear(f)
-        line, = ax[0].plot(r["eps_z"], r["sigma_z"] / 1e3, label=f"grainpress {name}")
-        ax[0].axhline(pk, color=line.get_color(), ls="--", lw=0.8, label=f"paper peak {pk} kPa")
-        ax[1].plot(r["eps_z"], r["eps_v"], label=f"grainpress {name}")
-    ax[0].set_xlabel("axial strain [-]")
-    ax[0].set_ylabel("axial stress [kPa]")
-    ax[1].set_xlabel("axial strain [-]")
-    ax[1].set_ylabel("volumetric strain (compression +) [-]")
-    for x in ax:
-        x.grid(alpha=0.3)
-        x.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(OUT / "coke_stress_strain.png")
-    plt.close(fig)
+    if a.s1 or a.s2 or a.s3:
+        fig, ax = plt.subplots(1, 2, figsize=(10, 4), dpi=100)
+        for f, name, pk in ((a.s1, "S1 (100 kPa)", 203), (a.s2, "S2 (250 kPa)", 511), (a.s3, "S3 (100 kPa, 0.15 1/s)", None)):
+            if not f:
+                continue
+            r = shear(f)
+            line, = ax[0].plot(r["eps_z"], r["sigma_z"] / 1e3, label=f"grainpress {name}")
+            if pk:
+                ax[0].axhline(pk, color=line.get_color(), ls="--", lw=0.8, label=f"paper peak {pk} kPa")
+            ax[1].plot(r["eps_z"], r["eps_v"], label=f"grainpress {name}")
+        ax[0].set_xlabel("axial strain [-]")
+        ax[0].set_ylabel("axial stress [kPa]")
+        ax[1].set_xlabel("axial strain [-]")
+        ax[1].set_ylabel("volumetric strain (compression +) [-]")
+        for x in ax:
+            x.grid(alpha=0.3)
+            x.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(OUT / "coke_stress_strain.png")
+        plt.close(fig)
     if a.s1:
         r = shear(a.s1)
         fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
@@ -63,23 +168,38 @@ def main():
         fig.savefig(OUT / "coke_kinetic_energy.png")
         plt.close(fig)
     if a.probes:
-        fig, axs = plt.subplots(1, len(a.probes), subplot_kw={"projection": "polar"}, figsize=(4 * len(a.probes), 4.3), dpi=100)
+        # one panel per state; a panel's files are comma-separated (one per probe method)
+        vlabels = a.variant_labels or []
+        fig, axs = plt.subplots(1, len(a.probes), subplot_kw={"projection": "polar"}, figsize=(4.6 * len(a.probes), 5.6), dpi=100)
         axs = np.atleast_1d(axs)
-        for x, f, lab in zip(axs, a.probes, a.labels or a.probes):
-            p = json.load(open(f))
-            al = np.radians(np.array(p["alpha_deg"] + p["alpha_deg"][:1]))
-            for key, name in (("raw_second_order_work", "response incl. creep"), ("second_order_work", "creep subtracted")):
-                if key in p:
+        for x, group, lab in zip(axs, a.probes, a.labels or a.probes):
+            for k, f in enumerate(group.split(",")):
+                p = json.load(open(f))
+                al = np.radians(np.array(p["alpha_deg"] + p["alpha_deg"][:1]))
+                name = vlabels[k] if k < len(vlabels) else Path(f).stem
+                keys = [("raw_second_order_work", name)]
+                if "second_order_work" in p and a.show_subtracted:
+                    keys.append(("second_order_work", name + ", creep subtracted"))
+                for key, nm in keys:
                     w = np.array(p[key] + p[key][:1])
-                    x.plot(al, w + 1.0, "o-", ms=3, label=name)
+                    x.plot(al, w + 1.0, "o-" if key.startswith("raw") else "s:", ms=2.5, lw=1, label=nm)
             x.plot(np.linspace(0, 2 * np.pi, 100), np.ones(100), "k--", lw=0.8)
+            for lo, hi in a.paper_cones.get(lab, []):
+                th = np.radians(np.linspace(lo, hi, 20))
+                x.fill_between(th, 0, 2, color="grey", alpha=0.25, lw=0)
             x.set_rlim(0, 2)
             x.set_yticklabels([])
-            x.set_title(f"{lab}\n(radius = d2W + 1; dashed: d2W = 0)", fontsize=9)
-            x.legend(fontsize=7, loc="lower left", bbox_to_anchor=(-0.15, -0.2))
-        fig.tight_layout()
+            x.set_title(f"{lab}\n(radius = d2W + 1; dashed: d2W = 0; grey: paper's cone)", fontsize=8, pad=14)
+            x.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.06))
+        fig.subplots_adjust(top=0.84, bottom=0.2, left=0.04, right=0.96, wspace=0.3)
         fig.savefig(OUT / "coke_second_order_work.png")
         plt.close(fig)
+    if a.bands:
+        series = [band_series(d, a.band_window) for d in a.bands]
+        if a.band_json:
+            json.dump(dict(zip(a.band_labels or a.bands, series)), open(a.band_json, "w"), indent=1)
+        band_figure(series, a.band_labels or a.bands, OUT / "coke_band_angles.png")
+
 
 if __name__ == "__main__":
     main()

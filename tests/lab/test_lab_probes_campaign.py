@@ -51,3 +51,30 @@ def test_probe_table_subtracts_the_creep_reference():
     raw = rendulic_second_order_work(d["lateral"], d["axial"], [s["probe_deps_lateral"] for s in summ],
                                      [s["probe_deps_axial"] for s in summ])
     assert raw.min() < 0
+
+
+def test_probe_from_a_held_state_equals_a_probe_run_with_a_hold_stage(tmp_path):
+    # hold_state runs the hold once and saves it; probing the saved state must give the
+    # same response as a probe run whose own first stage is that hold.  Tolerance: 1e-9 of
+    # the response (the saved state is exact, so only the order of float operations
+    # could differ)
+    from grainpress.protocols.probes import hold_state, state_material
+    from lab_helpers import lab, run
+
+    state = tmp_path / "iso.npz"
+    run(lab([{"type": "consolidate", "pressure": 1e5}, {"type": "save", "file": str(state)}]).build(), record=False)
+    held = tmp_path / "held.npz"
+    hold = {"creep_rate": 5e-3, "unbalanced_tol": 0.01, "max_time": 0.05}
+    hs = hold_state(state, held, **hold)
+    assert hs["stage_status"] in ("done", "timeout")
+    mat = state_material(state)
+    probe = {"alpha_deg": 230.0, "norm": 1e4, "duration": 0.01}
+    a = scenario_from_dict({"kind": "lab", "specimen": {"method": "state", "state_file": str(held)},
+                            "material": mat, "probe": probe}).build()
+    b = scenario_from_dict({"kind": "lab", "specimen": {"method": "state", "state_file": str(state)},
+                            "material": mat, "stages": [{"type": "hold", **hold}], "probe": probe}).build()
+    sa, sb = run(a, record=False).summary(), run(b, record=False).summary()
+    scale = abs(sb["probe_deps_axial"]) + abs(sb["probe_deps_lateral"])
+    assert scale > 0
+    assert abs(sa["probe_deps_axial"] - sb["probe_deps_axial"]) <= 1e-9 * scale
+    assert abs(sa["probe_deps_lateral"] - sb["probe_deps_lateral"]) <= 1e-9 * scale

@@ -95,11 +95,16 @@ def _scan(x, z, normals, width, sub, min_count, chunk=256):
 
 def detect_band(position: np.ndarray, value: np.ndarray, axis=(0.0, 0.0, 1.0),
                 width: float | None = None, theta_step: float = 2.0, phi_step: float = 10.0,
-                min_fraction: float = 0.02) -> Band:
+                min_fraction: float = 0.02, robust: bool = True) -> Band:
     """The most contrasted planar band of high ``value`` in a cloud of particles.
 
     Method (a Hough-like scan over orientations): the values are standardised,
-    ``z = (v - mean) / std``.  For a band normal ``n(theta, phi)`` (``theta`` from the
+    ``z = (w - mean) / std``.  With ``robust`` (default) ``w`` is ``v`` winsorised at its
+    1st and 99th percentiles: a micro-strain field of a sheared packing has a few
+    particles with strains 100 times the median (flat tetrahedra, rattlers), and with
+    the raw values a single one of them makes the best "band" (its own slab); clipped,
+    no particle weighs more than the 1% most extreme, and a band of many high values
+    wins.  ``robust=False`` standardises ``v`` itself.  For a band normal ``n(theta, phi)`` (``theta`` from the
     loading axis, ``phi`` around it) the particles are projected on ``n`` and slabs of
     thickness ``width``, slid in steps of ``width / 4``, are scored by
     ``S / sqrt(C)`` (the sum of ``z`` over the ``C`` particles of the slab divided by
@@ -140,7 +145,14 @@ def detect_band(position: np.ndarray, value: np.ndarray, axis=(0.0, 0.0, 1.0),
     sd = v.std()
     if sd == 0:
         raise AnalysisError("value: the field is uniform, there is no band to detect")
-    z = (v - v.mean()) / sd
+    if robust:
+        lo_q, hi_q = np.percentile(v, [1.0, 99.0])
+        wv = np.clip(v, lo_q, hi_q)
+        if wv.std() == 0:
+            wv = v
+        z = (wv - wv.mean()) / wv.std()
+    else:
+        z = (v - v.mean()) / sd
     if width is None:
         dist, _ = cKDTree(x).query(x, k=2)
         width = 3.0 * float(np.median(dist[:, 1]))
@@ -226,7 +238,9 @@ def _thickness(x, z, normal, offset, w, sub, min_count):
     starts = np.flatnonzero(~run[:-1] & run[1:])
     ends = np.flatnonzero(run[:-1] & ~run[1:])
     hit = (starts <= k0) & (k0 < ends)
-    lo, hi = (int(starts[hit][0]), int(ends[hit][0])) if np.any(hit) else (k0, k0 + 1)
+    if not np.any(hit):  # the window at the offset is not above half contrast: one window
+        return w, float(half)
+    lo, hi = int(starts[hit][0]), int(ends[hit][0])
     return (hi - lo) * binw, float(half)
 
 

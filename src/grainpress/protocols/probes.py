@@ -8,6 +8,10 @@ stress-controlled.  The 36 directions of the study are 36 runs, so they go throu
 ``grainpress sweep`` (:func:`write_probe_campaign`) or, in-process,
 :func:`run_probes`; :func:`probe_table` turns their summaries into the normalised
 second-order work of eq. 25 per direction and the cones of unstable directions.
+:func:`hold_state` holds a state once (a ``hold`` stage) and saves it, so that the 36
+probes start from the held state instead of each repeating the hold, and
+``python -m grainpress.protocols.probes STATE --hold ...`` runs the 36 probes of a state
+and prints / writes their table (validation/coke_triaxial.md, "Stress probes").
 """
 
 from __future__ import annotations
@@ -96,3 +100,107 @@ def run_probes(scenarios: list[dict[str, Any]], chunk: int = 1000, subtract_cree
     ref["run"]["name"] = ref["run"]["name"] + "-reference"
     out = probe_table(summaries, _run(ref, chunk), norm=float(scenarios[0]["probe"]["norm"]))
     return out
+
+
+def state_material(state_file: str | Path) -> dict[str, Any]:
+    """The ``[material]`` of the run that saved ``state_file`` (a save stage records it)."""
+    import json
+
+    from ..errors import ScenarioError
+
+    if not Path(state_file).is_file():
+        raise ScenarioError(f"specimen.state_file: {str(state_file)!r} does not exist (write it with a stage type = 'save')")
+    with np.load(state_file, allow_pickle=False) as z:
+        if "lab.material" not in z.files:
+            raise ScenarioError(f"specimen.state_file: {str(state_file)!r} was not written by a lab save stage")
+        return json.loads(str(z["lab.material"]))
+
+
+def hold_state(state_file: str | Path, out: str | Path, integration: dict[str, Any] | None = None,
+               chunk: int = 1000, **hold) -> dict[str, Any]:
+    """Run a ``hold`` stage (keyword arguments: its fields, e.g. ``creep_rate``,
+    ``unbalanced_tol``, ``max_time``) from a saved state and save the held state to ``out``;
+    returns the run's summary plus ``hold_time`` (its simulated duration [s]).  Holding once and probing the held state gives the same
+    probes as a hold stage in every probe run (the state is exact), 36 times cheaper."""
+    d = {"kind": "lab", "run": {"name": "hold"}, "specimen": {"method": "state", "state_file": str(state_file)},
+         "material": state_material(state_file), "stages": [{"type": "hold", **hold}, {"type": "save", "file": str(out)}]}
+    if integration:
+        d["integration"] = copy.deepcopy(integration)
+    with np.load(state_file, allow_pickle=False) as z:
+        t0 = float(z["time"])
+    s = _run(d, chunk)
+    s["hold_time"] = float(s["time"]) - t0
+    return s
+
+
+def _main(argv=None) -> None:
+    """``python -m grainpress.protocols.probes STATE [--hold k=v ...] [--duration S|none]
+    [--reference] [--json OUT]``: the 36 probes (10 kPa) of a saved state, optionally
+    after a hold stage, printed as one JSON line (raw and, with ``--reference``,
+    creep-subtracted second-order work and cones)."""
+    import argparse
+    import json
+    import tempfile
+    import time
+
+    ap = argparse.ArgumentParser(prog="python -m grainpress.protocols.probes")
+    ap.add_argument("state")
+    ap.add_argument("--hold", nargs="*", default=None, help="hold stage fields k=v (none: no hold)")
+    ap.add_argument("--duration", default="0.04", help="fixed probe duration [s] or 'none' (equilibrium end)")
+    ap.add_argument("--norm", type=float, default=1e4)
+    ap.add_argument("--rate-max", type=float, default=0.05)
+    ap.add_argument("--probe", nargs="*", default=[], help="more probe fields k=v (creep_rate, max_time, ...)")
+    ap.add_argument("--reference", action="store_true", help="also run norm = 0 and subtract its strain")
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+
+    def kv(items, flag):
+        out = {}
+        for x in items:
+            k, sep, v = x.partition("=")
+            try:
+                out[k] = float(v)
+            except ValueError:
+                ap.error(f"{flag}: expected field=number, got {x!r}")
+            if not sep or not k:
+                ap.error(f"{flag}: expected field=number, got {x!r}")
+        return out
+
+    t0 = time.perf_counter()
+    state = a.state
+    info: dict[str, Any] = {"state": state}
+    with tempfile.TemporaryDirectory() as tmp:
+        if a.hold is not None:
+            hold = kv(a.hold, "--hold")
+            held = str(Path(tmp) / "held.npz")
+            hs = hold_state(state, held, **hold)
+            info.update(hold=hold, hold_status=hs["stage_status"], hold_time_s=hs["hold_time"])
+            state = held
+        probe = {"rate_max": a.rate_max, **kv(a.probe, "--probe")}
+        if a.duration != "none":
+            try:
+                probe["duration"] = float(a.duration)
+            except ValueError:
+                ap.error(f"--duration: expected seconds or 'none', got {a.duration!r}")
+        scs = probe_scenarios(state, state_material(state), norm=a.norm, **probe)
+        summaries = [_run(d, 1000) for d in scs]
+        t = probe_table(summaries)
+        info.update(probe=probe, alpha_deg=t["alpha_deg"].tolist(), raw_second_order_work=t["second_order_work"].tolist(),
+                    deps_lateral=t["deps_lateral"].tolist(), deps_axial=t["deps_axial"].tolist(), status=t["status"],
+                    raw_cones=[[c["start"], c["end"]] for c in t["unstable_cones"]])
+        if a.reference:
+            ref = copy.deepcopy(scs[0])
+            ref["probe"]["norm"] = 0.0
+            rs = _run(ref, 1000)
+            tc = probe_table(summaries, rs, norm=a.norm)
+            info.update(reference_deps=[rs["probe_deps_lateral"], rs["probe_deps_axial"]],
+                        second_order_work=tc["second_order_work"].tolist(),
+                        cones=[[c["start"], c["end"]] for c in tc["unstable_cones"]])
+    info["wall_s"] = round(time.perf_counter() - t0, 1)
+    if a.json:
+        Path(a.json).write_text(json.dumps(info), encoding="utf-8")
+    print(json.dumps({k: v for k, v in info.items() if k not in ("deps_lateral", "deps_axial", "status")}))
+
+
+if __name__ == "__main__":
+    _main()
