@@ -10,12 +10,7 @@ which leaves contacts and coordination as they are.  After ``--warmup`` untimed 
 (the packing is reloaded without its contact history and relaxes), timed: ``--steps`` steps of slow
 compression along z (velocity gradient -0.05 1/s), one JSON line per (N, threads) with
 n_particles, threads, particle_steps_per_s, ns_per_particle_step, contacts_per_particle,
-rebuilds, peak_rss_mb, plus solid_fraction, seconds, track_energy and the machine load.
-
-The pair energy terms are not tracked by default (``--track-energy`` turns them on), like
-the peers: LAMMPS' gran/hooke/history computes no pair energy, YADE tracks energies only
-with ``O.trackEnergy = True``.  Forces, contact counts and the Love-Weber sum are computed
-either way; tracking costs about 4% of a step.
+rebuilds, peak_rss_mb, plus solid_fraction, seconds and the machine load.
 
     python benchmarks/dem_throughput.py                 # N = 1e3, 1e4, 1e5
     python benchmarks/dem_throughput.py --sizes 1000000 # add 1e6 (needs minutes)
@@ -71,12 +66,12 @@ def tile(pos, L, k):
     return (pos[None, :, :] + shifts[:, None, :]).reshape(-1, 3), L * k
 
 
-def timed(pos, L, steps, threads, warmup, track_energy=False):
+def timed(pos, L, steps, threads, warmup):
     numba.set_num_threads(threads)
     n = pos.shape[0]
     p = Particles.create(pos, R, density=RHO)
     cell = PeriodicCell(size=np.full(3, L), velocity_gradient=(0.0, 0.0, -0.05))
-    sim = Simulation(p, [Material(**MATERIAL)], cell=cell, dt=DT, skin=SKIN, track_energy=track_energy)
+    sim = Simulation(p, [Material(**MATERIAL)], cell=cell, dt=DT, skin=SKIN)
     sim.threads = threads  # also below the automatic one-thread threshold
     sim.run(warmup)  # compile, first rebuild, and the release of the loaded packing (untimed)
     r0 = sim.rebuilds
@@ -89,7 +84,7 @@ def timed(pos, L, steps, threads, warmup, track_energy=False):
         "particle_steps_per_s": round(n * steps / sec),
         "ns_per_particle_step": round(1e9 * sec / (n * steps), 2),
         "contacts_per_particle": round(sim.coordination(), 3),
-        "rebuilds": sim.rebuilds - r0, "solid_fraction": round(phi, 4), "track_energy": track_energy,
+        "rebuilds": sim.rebuilds - r0, "solid_fraction": round(phi, 4),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),  # process peak so far
         "load_avg_1min": os.getloadavg()[0],
     }
@@ -104,7 +99,6 @@ def main(argv=None):
     ap.add_argument("--warmup", type=int, default=300, help="untimed steps before timing: the packing is loaded without its contact history, "
                     "so the first steps relax it (more rebuilds); timing starts in the steady slow compression")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--track-energy", action="store_true", help="also compute the pair energy terms every step")
     args = ap.parse_args(argv)
     threads = args.threads or sorted({1, numba.config.NUMBA_NUM_THREADS})
     base_cache: dict[int, tuple[np.ndarray, float]] = {}
@@ -117,7 +111,7 @@ def main(argv=None):
         pos, L = tile(*base_cache[nb], k) if k > 1 else base_cache[nb]
         steps = args.steps or int(min(4000, max(200, 2e8 / n)))
         for t in threads:
-            print(json.dumps(timed(pos, L, steps, t, args.warmup, args.track_energy)), flush=True)
+            print(json.dumps(timed(pos, L, steps, t, args.warmup)), flush=True)
 
 
 if __name__ == "__main__":

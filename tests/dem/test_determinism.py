@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from grainpress.dem import Material, Particles, PlaneWall, Simulation, laws, open_box
+from grainpress.dem import Material, Particles, PlaneWall, Simulation, open_box
 from grainpress.dem.packing import place_random
 from grainpress.errors import ScenarioError, SimulationError
 from grainpress.scenario import scenario_from_dict
@@ -166,22 +166,3 @@ def test_external_forces_read_only_when_set_and_dashpot_estimates_only_when_need
     s._pack_walls()
     assert s._viscous and np.array_equal(s.vest, s.particles.velocity)
 
-
-def test_energy_tracking_off_changes_nothing_but_the_pair_energy_terms():
-    """``track_energy=False`` skips the pair energy sums only: the trajectory is bitwise
-    the same, the kinetic energy and the Love-Weber sum are still there, and the pair
-    terms (and the balance) are NaN rather than a silently wrong number."""
-    a = _box_sim()
-    b = _box_sim(track_energy=False)
-    a.run(1500)
-    b.run(1500)
-    for x, y in zip(_fingerprint(a)[:4], _fingerprint(b)[:4]):
-        assert np.array_equal(x, y)
-    lw = slice(laws.ACC_STRESS, laws.ACC_STRESS + 6)  # the Love-Weber sum
-    assert np.array_equal(a.acc[lw], b.acc[lw])
-    ea, eb = a.energy(), b.energy()
-    assert eb["kinetic"] == ea["kinetic"] and ea["dissipated_friction"] > 0
-    assert np.isnan(eb["dissipated_friction"]) and np.isnan(eb["elastic_normal"]) and np.isnan(eb["balance"])
-    c = _box_sim()
-    c.set_state(b.get_state())  # an incomplete record stays incomplete after a restore
-    assert np.isnan(c.energy()["balance"])

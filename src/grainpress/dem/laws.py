@@ -193,7 +193,7 @@ def _block_gather(lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, mat
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _block_law(nb, blk, hertz, damped, energy, dt, g0, g1, g2):
+def _block_law(nb, blk, hertz, damped, dt, g0, g1, g2):
     """Phase 2 (no indexed access, branch-free: the compiler vectorises it): the contact
     law of the module docstring on the ``nb`` columns of the block (pair constants and
     history copied in by the caller; the new history is left in the ``_H`` fields).  Every
@@ -317,12 +317,11 @@ def _block_law(nb, blk, hertz, damped, energy, dt, g0, g1, g2):
         blk[(_TB + 1) * _BLK + q] = lb * c1
         blk[(_TB + 2) * _BLK + q] = lb * c2
         blk[_SLIP * _BLK + q] = 1.0 if sliding else 0.0
-        if energy:
-            blk[_EN * _BLK + q] = e_n if touch else 0.0
-            blk[_ET * _BLK + q] = e_t if touch else 0.0
-            blk[_DFRIC * _BLK + q] = d_fric if touch else 0.0
-            blk[_DVISC * _BLK + q] = (cn * vne * vne + cs * (vte0 * vte0 + vte1 * vte1 + vte2 * vte2)) * dt if touch else 0.0
-            blk[_SCELL * _BLK + q] = (F0 * g0 * d0 + F1 * g1 * d1 + F2 * g2 * d2) * dt
+        blk[_EN * _BLK + q] = e_n if touch else 0.0
+        blk[_ET * _BLK + q] = e_t if touch else 0.0
+        blk[_DFRIC * _BLK + q] = d_fric if touch else 0.0
+        blk[_DVISC * _BLK + q] = (cn * vne * vne + cs * (vte0 * vte0 + vte1 * vte1 + vte2 * vte2)) * dt if touch else 0.0
+        blk[_SCELL * _BLK + q] = (F0 * g0 * d0 + F1 * g1 * d1 + F2 * g2 * d2) * dt
         blk[_STRESS * _BLK + q] = -F0 * d0
         blk[(_STRESS + 1) * _BLK + q] = -F1 * d1
         blk[(_STRESS + 2) * _BLK + q] = -F2 * d2
@@ -332,11 +331,11 @@ def _block_law(nb, blk, hertz, damped, energy, dt, g0, g1, g2):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"reassoc", "contract"})
-def _block_sums(nb, blk, sums, first):
-    """Add the per-pair fields ``_SUMS + first..`` of the ``nb`` pairs of ``blk`` into
-    ``sums`` (reassociation lets the compiler vectorise the sums; the order is fixed by
-    the block, so the result does not depend on the number of threads)."""
-    for f in range(first, _NF - _SUMS):
+def _block_sums(nb, blk, sums):
+    """Add the per-pair fields ``_SUMS..`` of the ``nb`` pairs of ``blk`` into ``sums``
+    (reassociation lets the compiler vectorise the sums; the order is fixed by the
+    block, so the result does not depend on the number of threads)."""
+    for f in range(_NF - _SUMS):
         s = 0.0
         base = (_SUMS + f) * _BLK
         for q in range(nb):
@@ -347,7 +346,7 @@ def _block_sums(nb, blk, sums, first):
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
            law, per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, dt, hist, out, partial,
-           scatter, facc, tacc, pair_rows, skip, energy):
+           scatter, facc, tacc, pair_rows, skip):
     """Pairs lo..hi-1 in blocks of ``_BLK``: gather the particle data (phase 1), apply
     the law (phase 2, vectorised), then in pair order add the touching pairs' forces into
     facc/tacc (``scatter``) or store them in ``out``, and sum energies, the Love-Weber
@@ -380,12 +379,12 @@ def _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, materia
             blk[_H * _BLK + q] = hist[blo + q, 0]
             blk[(_H + 1) * _BLK + q] = hist[blo + q, 1]
             blk[(_H + 2) * _BLK + q] = hist[blo + q, 2]
-        _block_law(nb, blk, hertz, damped, energy, dt, g0, g1, g2)
+        _block_law(nb, blk, hertz, damped, dt, g0, g1, g2)
         for q in range(nb):
             hist[blo + q, 0] = blk[_H * _BLK + q]
             hist[blo + q, 1] = blk[(_H + 1) * _BLK + q]
             hist[blo + q, 2] = blk[(_H + 2) * _BLK + q]
-        _block_sums(nb, blk, sums, 0 if energy else 5)
+        _block_sums(nb, blk, sums)
         n_touch += cnt
         for t in range(cnt):
             q = idx[t]
@@ -456,14 +455,14 @@ def _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, materi
         _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
                law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1], cell_size[2],
                0.5 * cell_size[0], 0.5 * cell_size[1], 0.5 * cell_size[2], vel_grad[0], vel_grad[1], vel_grad[2], dt,
-               hist, out, partial, False, facc, tacc, _NO_ROWS, skip, True)
+               hist, out, partial, False, facc, tacc, _NO_ROWS, skip)
     return nch
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
                       law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc,
-                      skip, dom_chunk, dom_off, pair_rows, energy):
+                      skip, dom_chunk, dom_off, pair_rows):
     """Domain d (chunks dom_chunk[d]..dom_chunk[d+1]-1) adds its pairs' forces, in pair
     order, into its own accumulator rows dom_off[d]..dom_off[d+1]-1 of facc/tacc (zeroed
     first; pair k's two particles at rows pair_rows[k]).  Domains run in parallel."""
@@ -478,7 +477,7 @@ def _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, materia
             _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
                    betas_tab, law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1],
                    cell_size[2], 0.5 * cell_size[0], 0.5 * cell_size[1], 0.5 * cell_size[2], vel_grad[0], vel_grad[1],
-                   vel_grad[2], dt, hist, out, partial, True, facc, tacc, pair_rows, skip, energy)
+                   vel_grad[2], dt, hist, out, partial, True, facc, tacc, pair_rows, skip)
     return (m + chunk - 1) // chunk
 
 
@@ -551,7 +550,7 @@ def contact_forces(
     pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material,
     mu_tab, betan_tab, betas_tab, estar_tab, gstar_tab, law,
     periodic, cell_size, vel_grad, dt,
-    hist, out, chunk, partial, acc, worst, facc, tacc, skip=None, domains=None, pc=None, energy=True,
+    hist, out, chunk, partial, acc, worst, facc, tacc, skip=None, domains=None, pc=None,
 ):
     """Forces of every pair; see the module docstring.
 
@@ -567,10 +566,7 @@ def contact_forces(
     ``partial`` (>= nchunks rows) is scratch; per-chunk sums are added to ``acc`` in chunk
     order.  ``worst`` receives (largest delta/min(r_a, r_b), pair index).  ``skip`` (M,)
     uint8 or None: pairs left out.  ``pc``: the pairs' :func:`pair_constants` (computed
-    here if None).  ``energy`` False (domains only): the pair energies, friction and
-    viscous dissipation and the cell's work are not computed (the accumulated slots stop
-    growing, the current elastic ones read zero); forces, the contact count and the
-    Love-Weber sum are."""
+    here if None)."""
     if skip is None or skip.shape[0] != pairs.shape[0]:
         skip = _NO_SKIP
     if pc is None:
@@ -578,7 +574,7 @@ def contact_forces(
     if domains is not None:
         nch = _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
                                 betas_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,
-                                facc, tacc, skip, domains[0], domains[1], domains[2], energy)
+                                facc, tacc, skip, domains[0], domains[1], domains[2])
     else:
         nch = _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
                                  betas_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,

@@ -92,14 +92,13 @@ class Simulation:
     refused), ``skin`` [m] of the Verlet list (default 0.2 x the mean radius),
     ``max_overlap`` (fraction of the smaller radius that stops the run),
     ``reorder_every`` (rebuilds between spatial sorts; 0 = never), ``chunk`` (pairs per
-    reduction chunk), ``domains`` (contact domains, see the module docstring),
-    ``track_energy`` (the pair energy terms, see :meth:`energy`).
+    reduction chunk), ``domains`` (contact domains, see the module docstring).
     """
 
     def __init__(self, particles: Particles, materials: list[Material], law: str = "linear", walls=(), cell: PeriodicCell | None = None,
                  gravity=(0.0, 0.0, 0.0), local_damping: float = 0.0, dt: float | None = None, dt_safety: float = 0.2,
                  skin: float | None = None, max_overlap: float = 0.25, reorder_every: int = 20, chunk: int = 2048,
-                 domains: int = 8, track_energy: bool = True,
+                 domains: int = 8,
                  hertz_reference_overlap: float = 0.01):
         self.particles = particles
         self.materials = list(materials)
@@ -124,11 +123,6 @@ class Simulation:
         #: fixed default lets up to 8 threads share the contact kernel
         self.domains = int(domains)
         self.threads: int | None = None
-        #: compute the pair energies, friction and viscous dissipation and the cell's
-        #: work every step (as YADE's ``O.trackEnergy``); off, the contact kernel skips
-        #: them (about 4% of a step) and :meth:`energy` reports them as NaN
-        self.track_energy = bool(track_energy)
-        self._energy_complete = self.track_energy
         #: callables ``hook(order, inverse)`` run after a spatial reordering (new row k is
         #: old row ``order[k]``; old index i is now ``inverse[i]``): extensions that keep
         #: particle indices (bonds, tracked sets) remap them here; ``particles.id`` keeps
@@ -418,10 +412,8 @@ class Simulation:
             sim._mu, sim._bn, sim._bs, sim._es, sim._gs, sim._law_id,
             sim._periodic(), sim._cell_size(), sim._grad, sim.dt,
             sim.hist, _NO_OUT, sim.chunk, sim._cpartial, sim.acc, sim._worst,
-            sim._facc, sim._tacc, getattr(sim, "pair_skip", None), sim._dom, sim._pc, sim.track_energy,
+            sim._facc, sim._tacc, getattr(sim, "pair_skip", None), sim._dom, sim._pc,
         )
-        if not sim.track_energy:
-            sim._energy_complete = False
 
     @staticmethod
     def _op_walls(sim):
@@ -515,9 +507,6 @@ class Simulation:
             "work_cell": a[_laws.ACC_CELL_WORK],
         }
         e = {k: float(v) for k, v in e.items()}
-        if not self._energy_complete:  # pair terms not tracked over the whole run
-            for k in ("elastic_normal", "elastic_tangential", "dissipated_friction", "dissipated_viscous", "work_cell"):
-                e[k] = math.nan
         e["kinetic"] = e["kinetic_translational"] + e["kinetic_rotational"]
         e["elastic"] = e["elastic_normal"] + e["elastic_tangential"] + e["elastic_wall"]
         e["dissipated"] = e["dissipated_friction"] + e["dissipated_viscous"] + e["dissipated_local"]
@@ -577,7 +566,7 @@ class Simulation:
             "wall_radius": self._wradius.copy(), "wall_vel": self._wvel.copy(), "wall_rvel": self._wrvel.copy(),
             "grad": self._grad.copy(), "worst": self._worst.copy(), "info": self._info.copy(),
             "step": int(self.step), "time": float(self.time), "dt": float(self.dt), "rebuilds": int(self.rebuilds),
-            "needs_rebuild": int(self._needs_rebuild), "energy_complete": int(self._energy_complete),
+            "needs_rebuild": int(self._needs_rebuild),
         })
         if self.cell is not None:
             st["cell.size"] = self.cell.size.copy()
@@ -630,7 +619,6 @@ class Simulation:
         self.dt = float(st["dt"])
         self.rebuilds = int(st["rebuilds"])
         self._needs_rebuild = bool(int(st["needs_rebuild"]))
-        self._energy_complete = bool(int(st.get("energy_complete", 1))) and self.track_energy
         if self.cell is not None:
             self.cell.size = np.array(st["cell.size"], float)
         self._cpartial = np.zeros(((self.pairs.shape[0] + self.chunk - 1) // self.chunk + 1, 14))
