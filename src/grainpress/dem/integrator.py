@@ -58,14 +58,11 @@ def _kick(v_old, f, inv_m, dt, dl):
     """Damped leapfrog kick of one component: new velocity ``v_{n+1/2}``, its on-step
     prediction ``v_{n+1/2} + a dt/2`` (what the next force evaluation uses for damping and
     slip), the on-step velocity ``v_n`` and the local-damping force ``damp`` (its
-    dissipation is ``damp v_n dt``)."""
-    damp = 0.0
-    if dl > 0.0:
-        v_est = v_old + 0.5 * dt * f * inv_m
-        if v_est > 0.0:
-            damp = dl * abs(f)
-        elif v_est < 0.0:
-            damp = -dl * abs(f)
+    dissipation is ``damp v_n dt``).  The sign of the velocity is taken without a branch
+    (it is random from particle to particle, and the mispredictions cost half of the
+    particle kernel with local damping on)."""
+    v_est = v_old + 0.5 * dt * f * inv_m
+    damp = dl * abs(f) * ((1.0 if v_est > 0.0 else 0.0) - (1.0 if v_est < 0.0 else 0.0))
     acc = (f - damp) * inv_m
     v_new = v_old + acc * dt
     return v_new, v_new + 0.5 * dt * acc, 0.5 * (v_old + v_new), damp
