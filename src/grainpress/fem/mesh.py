@@ -24,7 +24,8 @@ Assemblies provided:
   :func:`hexagonal_lattice_cell` (two disks in a rectangular d x sqrt(3) d cell, porosity
   1 - pi/(2 sqrt 3) = 0.0931), the periodic unit cells of the viscoelastic-lattice study
   (Shireen & Karanjgaokar, Fig. 2).
-* :func:`random_periodic_packing` -- a few polydisperse disks in a periodic cell.
+* :func:`random_periodic_packing` -- a few polydisperse disks in a periodic cell, loose
+  or compacted as rigid disks until jammed (:func:`compact_periodic`, below).
 
 Random non-overlapping positions at packing fractions above random sequential addition
 (about 0.55 in 2D) are obtained by growth and overlap removal: disks start at random
@@ -32,6 +33,21 @@ positions at half the target packing fraction and grow in 60 increments to full 
 after each increment they are pushed apart by gradient descent on the harmonic overlap
 energy (pairs and walls) until no overlap is left, a standard soft-disk generator.  It is a set-up step,
 O(N^2) per iteration in a numba kernel, fine for the few hundred disks of the studies.
+
+Jammed periodic packings (:func:`compact_periodic`): the loose periodic packing has no
+contacts, so a quasi-static (implicit) solver has nothing to hold the disks when the cell
+is first strained.  The packing is compacted beforehand as rigid circles, the standard
+soft-disk jamming protocol (O'Hern et al. 2003): the cell shrinks by a relative
+packing-fraction increment (1% at first), the centres follow affinely, the overlaps are
+removed by the same gradient descent; an increment whose overlaps cannot be removed (the
+descent stalls at a positive energy) is rejected and halved, until the increment is below
+1e-5 (jammed: the result is the last overlap-free state, overlaps < 1e-6 d_min, within
+1e-5 of the jamming packing fraction) or a requested packing fraction is reached.  The
+cell shrinks either isotropically or only along y (uniaxial: the kinematics of the
+uniaxial-strain loading, L_x fixed).  The disks are frictionless here, so the jammed
+packing fraction is an upper bound on that of the paper's mu = 0.1 disks (frictional disks
+jam looser); the compaction has no time and no forces, it only decides where the disks
+touch when the FEM loading starts.
 """
 
 from __future__ import annotations
@@ -65,6 +81,7 @@ class FemMesh:
     center: np.ndarray
     cell: np.ndarray | None = None
     box: np.ndarray | None = field(default=None)  # (xmin, ymin, xmax, ymax) for a box
+    preparation: "Preparation | None" = None  # rigid-disk compaction of a random periodic packing
 
     @property
     def n_particles(self) -> int:
@@ -357,15 +374,232 @@ def random_box_packing(n_particles: int, d_min: float, d_max: float, packing_fra
 
 def random_periodic_packing(n_particles: int, d_min: float, d_max: float, packing_fraction: float,
                             distribution: str = "number", seed: int = 0, n_triangles: int = 400,
-                            gap: float = 1e-3) -> FemMesh:
-    """A few polydisperse disks at random positions in a square periodic cell."""
+                            gap: float = 1e-3, preparation: str = "none",
+                            preparation_packing_fraction: float = 1.0) -> FemMesh:
+    """A few polydisperse disks at random positions in a square periodic cell.
+
+    ``preparation``: ``"none"`` (the loose packing at ``packing_fraction``, no contacts),
+    or a rigid-disk compaction of that loose packing (:func:`compact_periodic`) until it
+    jams or reaches ``preparation_packing_fraction``: ``"isotropic"`` (square cell kept)
+    or ``"uniaxial"`` (only L_y shrinks, the kinematics of the later loading).  The
+    outcome (packing fraction, contacts, rattlers) is ``mesh.preparation``."""
     if not (0.0 < packing_fraction < 0.85):
         raise ScenarioError(f"geometry.packing_fraction: 0 < phi < 0.85 (got {packing_fraction})")
+    if preparation not in ("none", "isotropic", "uniaxial"):
+        raise ScenarioError(f"geometry.preparation: 'none', 'isotropic' or 'uniaxial' (got {preparation!r})")
+    if preparation != "none" and not (packing_fraction < preparation_packing_fraction <= 1.0):
+        raise ScenarioError(f"geometry.preparation_packing_fraction: must lie in (packing_fraction = {packing_fraction}, 1] "
+                            f"(got {preparation_packing_fraction})")
     rng = np.random.default_rng(seed)
     diam = sample_diameters(n_particles, d_min, d_max, distribution, rng)
     side = float(np.sqrt(np.sum(np.pi * diam ** 2 / 4) / packing_fraction))
     pos = _random_positions(diam, side, side, True, rng, gap)
-    return assemble_disks(pos, 0.5 * diam, n_triangles, cell=np.array([side, side]))
+    cell = np.array([side, side])
+    prep = None
+    if preparation != "none":
+        pos, prep = compact_periodic(pos, diam, cell, preparation, preparation_packing_fraction)
+        cell = prep.cell.copy()
+    mesh = assemble_disks(pos, 0.5 * diam, n_triangles, cell=cell)
+    mesh.preparation = prep
+    return mesh
+
+
+# ---------------------------------------------------------------- jammed periodic preparation
+
+
+@njit(cache=True)
+def _max_overlap_energy(pos, rad, lx, ly):
+    """Largest pair overlap [m] and the harmonic overlap energy 1/2 sum ov^2 [m^2] (periodic)."""
+    n = pos.shape[0]
+    worst = 0.0
+    energy = 0.0
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            dx -= lx * np.round(dx / lx)
+            dy -= ly * np.round(dy / ly)
+            ov = rad[i] + rad[j] - np.sqrt(dx * dx + dy * dy)
+            if ov > 0.0:
+                energy += 0.5 * ov * ov
+                if ov > worst:
+                    worst = ov
+    return worst, energy
+
+
+@njit(cache=True)
+def _relax_periodic(pos, rad, lx, ly, tol, n_iter, stall_every):
+    """Remove the pair overlaps of rigid disks in an lx x ly periodic cell by gradient
+    descent on E = 1/2 sum ov^2 (each overlapping pair pushed apart by 0.9 x half its
+    overlap per iteration).  Returns 1 when every overlap is below ``tol`` [m]; 0 when the
+    descent stalls (the energy fell by less than 1e-3 of itself over ``stall_every``
+    iterations: a jammed, over-compressed configuration whose energy minimum is > 0) or
+    the iteration budget is spent."""
+    n = pos.shape[0]
+    disp = np.zeros_like(pos)
+    e_ref = -1.0
+    for it in range(n_iter):
+        disp[:] = 0.0
+        worst = 0.0
+        energy = 0.0
+        for i in range(n):
+            for j in range(i + 1, n):
+                dx = pos[j, 0] - pos[i, 0]
+                dy = pos[j, 1] - pos[i, 1]
+                dx -= lx * np.round(dx / lx)
+                dy -= ly * np.round(dy / ly)
+                d = np.sqrt(dx * dx + dy * dy)
+                ov = rad[i] + rad[j] - d
+                if ov > 0.0:
+                    energy += 0.5 * ov * ov
+                    if ov > worst:
+                        worst = ov
+                    if d < 1e-12 * rad[i]:
+                        dx, dy, d = 1.0, 0.0, 1.0
+                    ux, uy = dx / d, dy / d
+                    disp[i, 0] -= 0.5 * ov * ux
+                    disp[i, 1] -= 0.5 * ov * uy
+                    disp[j, 0] += 0.5 * ov * ux
+                    disp[j, 1] += 0.5 * ov * uy
+        if worst < tol:
+            return 1
+        if it % stall_every == 0:
+            if e_ref > 0.0 and energy > (1.0 - 1e-3) * e_ref:
+                return 0
+            e_ref = energy
+        for i in range(n):
+            pos[i, 0] = (pos[i, 0] + 0.9 * disp[i, 0]) % lx
+            pos[i, 1] = (pos[i, 1] + 0.9 * disp[i, 1]) % ly
+    return 0
+
+
+@njit(cache=True)
+def _compact_periodic(pos, rad, lx, ly, uniaxial, phi_stop, dphi, phi_tol, tol, n_iter, stall_every):
+    """Rigid-disk compaction of a periodic cell (a Lubachevsky-Stillinger / O'Hern-type
+    protocol): shrink the cell by a relative packing-fraction increment ``dphi`` (both
+    sides by the same factor, or only L_y when ``uniaxial``), map the centres affinely,
+    remove the overlaps (:func:`_relax_periodic`); when they cannot be removed the
+    increment is rejected (state restored) and halved, until it is below ``phi_tol``
+    (jammed) or the packing fraction reaches ``phi_stop``.
+
+    ``pos`` is updated in place.  Returns (lx, ly, status): status 1 = phi_stop reached
+    without jamming, 0 = jammed (the next increment of phi_tol x phi could not be
+    relaxed), -1 = the start itself could not be relaxed."""
+    area = 0.0
+    for i in range(rad.size):
+        area += np.pi * rad[i] * rad[i]
+    if _relax_periodic(pos, rad, lx, ly, tol, n_iter, stall_every) == 0:
+        return lx, ly, -1
+    saved = pos.copy()
+    step = dphi
+    while True:
+        phi = area / (lx * ly)
+        if phi >= phi_stop * (1.0 - 1e-12):
+            return lx, ly, 1
+        phi_new = min(phi * (1.0 + step), phi_stop)
+        if uniaxial:
+            sx, sy = 1.0, phi / phi_new
+        else:
+            sx = np.sqrt(phi / phi_new)
+            sy = sx
+        saved[:, :] = pos
+        for i in range(pos.shape[0]):
+            pos[i, 0] *= sx
+            pos[i, 1] *= sy
+        if _relax_periodic(pos, rad, lx * sx, ly * sy, tol, n_iter, stall_every) == 1:
+            lx *= sx
+            ly *= sy
+        else:
+            pos[:, :] = saved
+            step *= 0.5
+            if step < phi_tol:
+                return lx, ly, 0
+
+
+@njit(cache=True)
+def _pair_gaps(pos, rad, lx, ly, cutoff):
+    """Pairs (i, j) whose surface gap d - r_i - r_j is below ``cutoff`` [m], and the gaps."""
+    n = pos.shape[0]
+    cnt = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            dx -= lx * np.round(dx / lx)
+            dy -= ly * np.round(dy / ly)
+            if np.sqrt(dx * dx + dy * dy) - rad[i] - rad[j] < cutoff:
+                cnt += 1
+    pairs = np.empty((cnt, 2), dtype=np.int64)
+    gaps = np.empty(cnt)
+    k = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            dx -= lx * np.round(dx / lx)
+            dy -= ly * np.round(dy / ly)
+            g = np.sqrt(dx * dx + dy * dy) - rad[i] - rad[j]
+            if g < cutoff:
+                pairs[k, 0] = i
+                pairs[k, 1] = j
+                gaps[k] = g
+                k += 1
+    return pairs, gaps
+
+
+@dataclass
+class Preparation:
+    """Outcome of :func:`compact_periodic`: the cell, the packing fraction of the disks
+    (circles, not the inscribed polygons), whether it jammed, the contact pairs (surface
+    gap below ``contact_tol`` x d_min) and the rattlers (disks with fewer than 3 contacts,
+    which cannot be held by a frictionless network in 2D)."""
+
+    cell: np.ndarray
+    packing_fraction: float
+    jammed: bool
+    pairs: np.ndarray
+    gaps: np.ndarray
+    max_overlap: float  # largest overlap left, fraction of d_min
+    rattlers: np.ndarray
+    n_particles: int
+
+    @property
+    def mean_coordination(self) -> float:
+        """Mean number of contacts of the non-rattler disks (isostatic frictionless: 4)."""
+        n = self.n_particles - self.rattlers.size
+        if n <= 0:
+            return 0.0
+        keep = ~np.isin(self.pairs, self.rattlers).any(axis=1)
+        return 2.0 * float(keep.sum()) / n
+
+
+def compact_periodic(pos: np.ndarray, diam: np.ndarray, cell: np.ndarray, mode: str, phi_stop: float = 1.0,
+                     overlap_tol: float = 1e-6, phi_tol: float = 1e-5, contact_tol: float = 1e-4,
+                     dphi: float = 0.01) -> tuple[np.ndarray, Preparation]:
+    """Rigid-disk compaction of a periodic packing (see :func:`_compact_periodic`).
+
+    ``mode``: ``"isotropic"`` (both cell sides shrink) or ``"uniaxial"`` (only L_y, the
+    kinematics of the later uniaxial-strain loading); stops when jammed or at packing
+    fraction ``phi_stop``.  Tolerances are relative: overlaps left below ``overlap_tol`` x
+    d_min, jamming packing fraction to ``phi_tol`` (relative), contacts = surface gaps
+    below ``contact_tol`` x d_min.  Returns the new centres and a :class:`Preparation`."""
+    if mode not in ("isotropic", "uniaxial"):
+        raise ScenarioError(f"geometry.preparation: 'none', 'isotropic' or 'uniaxial' (got {mode!r})")
+    rad = 0.5 * np.asarray(diam, dtype=np.float64)
+    p = np.array(pos, dtype=np.float64, copy=True)
+    dmin = 2.0 * rad.min()
+    lx, ly, status = _compact_periodic(p, rad, float(cell[0]), float(cell[1]), mode == "uniaxial", float(phi_stop),
+                                       float(dphi), float(phi_tol), overlap_tol * dmin, 200000, 2000)
+    if status < 0:
+        raise ScenarioError("geometry.packing_fraction: the initial random packing could not be made overlap-free; "
+                            "use a lower packing fraction")
+    pairs, gaps = _pair_gaps(p, rad, lx, ly, contact_tol * dmin)
+    z = np.bincount(pairs.ravel(), minlength=rad.size)
+    rattlers = np.flatnonzero(z < 3)
+    worst, _ = _max_overlap_energy(p, rad, lx, ly)
+    prep = Preparation(np.array([lx, ly]), float(np.sum(np.pi * rad ** 2) / (lx * ly)), status == 0, pairs, gaps,
+                       float(worst / dmin), rattlers, rad.size)
+    return p, prep
 
 
 def square_lattice_cell(diameter: float = 1e-3, n_triangles: int = 2000) -> FemMesh:

@@ -62,11 +62,24 @@ class FemGeometry(Model):
     packing_fraction: float = Field(0.80, gt=0, lt=0.85, description="initial packing fraction (box, random_periodic) [-]")
     width: float | None = Field(None, gt=0, description="box width [m]; default: the 0.42 x 0.51 aspect ratio of the neo-Hookean study")
     n_triangles: int = Field(400, ge=12, le=100000, description="triangles per particle [-]")
+    preparation: Literal["none", "isotropic", "uniaxial"] = Field(
+        "none", description="random_periodic only: rigid-disk compaction of the loose packing before meshing, until it "
+                            "jams or reaches preparation_packing_fraction; isotropic (square cell kept) or uniaxial "
+                            "(only L_y shrinks, the kinematics of the loading); none = the loose packing, no contacts")
+    preparation_packing_fraction: float = Field(
+        1.0, gt=0, le=1, description="random_periodic with a preparation: stop the compaction here if it has not jammed before [-]")
 
     @model_validator(mode="after")
     def _sizes(self):
         if self.d_min > self.d_max:
             raise ValueError(f"d_min ({self.d_min} m) must not exceed d_max ({self.d_max} m)")
+        if self.preparation != "none":
+            if self.type != "random_periodic":
+                raise ValueError(f"preparation = {self.preparation!r} applies only to type = 'random_periodic' "
+                                 f"(got type = {self.type!r}); use preparation = 'none'")
+            if self.preparation_packing_fraction <= self.packing_fraction:
+                raise ValueError(f"preparation_packing_fraction ({self.preparation_packing_fraction}) must exceed "
+                                 f"packing_fraction ({self.packing_fraction}), the loose packing it starts from")
         return self
 
 
@@ -169,7 +182,9 @@ class FemEngine:
             mesh = hexagonal_lattice_cell(geo.diameter, geo.n_triangles)
         else:
             mesh = random_periodic_packing(geo.n_particles, geo.d_min, geo.d_max, geo.packing_fraction,
-                                           geo.distribution, sc.run.seed, geo.n_triangles)
+                                           geo.distribution, sc.run.seed, geo.n_triangles,
+                                           preparation=geo.preparation,
+                                           preparation_packing_fraction=geo.preparation_packing_fraction)
         s = sc.solver
         self.system = FemSystem(mesh, mat, contact, walls, damping=s.damping, mass_scaling=s.mass_scaling,
                                 target_dt=s.target_dt, dt_safety=s.dt_safety,
