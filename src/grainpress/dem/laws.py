@@ -46,10 +46,10 @@ point is conserved exactly.
 
 The kernel (:func:`contact_forces`) takes the pair list in chunks (fixed size, the unit of
 the energy and stress partial sums) and each chunk in blocks of ``_BLK`` pairs: a
-branch-free pass gathers the particle data of the block's pairs into a flat scratch block
-(then the touching ones are listed), the law above runs on every column of the block without indexed
-access (vectorised; the columns that do not touch are masked to zero, their history
-reset), and a scalar pass in pair order adds the touching pairs' forces and torques into
+branch-free pass gathers the particle data of the block's pairs into a flat scratch
+block (then the touching ones are listed), the law above runs on every column of the
+block without indexed access (vectorised; the columns that do not touch are masked to
+zero, their history reset), and a scalar pass in pair order adds the touching pairs' forces and torques into
 the accumulators of the pair's contact domain (or, for snapshots, stores ``F_a``,
 ``n x F_t``, ``delta/2`` and the sliding flag per pair in ``out``).  The stiffnesses and
 friction of a pair are computed once per pair list (:func:`pair_constants`).  The

@@ -407,6 +407,14 @@ def random_periodic_packing(n_particles: int, d_min: float, d_max: float, packin
 # ---------------------------------------------------------------- jammed periodic preparation
 
 
+@njit(cache=True, inline="always")
+def _branch(pos, i, j, lx, ly):
+    """Minimum-image branch from disk i to disk j in an lx x ly periodic cell."""
+    dx = pos[j, 0] - pos[i, 0]
+    dy = pos[j, 1] - pos[i, 1]
+    return dx - lx * np.round(dx / lx), dy - ly * np.round(dy / ly)
+
+
 @njit(cache=True)
 def _max_overlap_energy(pos, rad, lx, ly):
     """Largest pair overlap [m] and the harmonic overlap energy 1/2 sum ov^2 [m^2] (periodic)."""
@@ -415,10 +423,7 @@ def _max_overlap_energy(pos, rad, lx, ly):
     energy = 0.0
     for i in range(n):
         for j in range(i + 1, n):
-            dx = pos[j, 0] - pos[i, 0]
-            dy = pos[j, 1] - pos[i, 1]
-            dx -= lx * np.round(dx / lx)
-            dy -= ly * np.round(dy / ly)
+            dx, dy = _branch(pos, i, j, lx, ly)
             ov = rad[i] + rad[j] - np.sqrt(dx * dx + dy * dy)
             if ov > 0.0:
                 energy += 0.5 * ov * ov
@@ -444,10 +449,7 @@ def _relax_periodic(pos, rad, lx, ly, tol, n_iter, stall_every):
         energy = 0.0
         for i in range(n):
             for j in range(i + 1, n):
-                dx = pos[j, 0] - pos[i, 0]
-                dy = pos[j, 1] - pos[i, 1]
-                dx -= lx * np.round(dx / lx)
-                dy -= ly * np.round(dy / ly)
+                dx, dy = _branch(pos, i, j, lx, ly)
                 d = np.sqrt(dx * dx + dy * dy)
                 ov = rad[i] + rad[j] - d
                 if ov > 0.0:
@@ -523,10 +525,7 @@ def _pair_gaps(pos, rad, lx, ly, cutoff):
     cnt = 0
     for i in range(n):
         for j in range(i + 1, n):
-            dx = pos[j, 0] - pos[i, 0]
-            dy = pos[j, 1] - pos[i, 1]
-            dx -= lx * np.round(dx / lx)
-            dy -= ly * np.round(dy / ly)
+            dx, dy = _branch(pos, i, j, lx, ly)
             if np.sqrt(dx * dx + dy * dy) - rad[i] - rad[j] < cutoff:
                 cnt += 1
     pairs = np.empty((cnt, 2), dtype=np.int64)
@@ -534,10 +533,7 @@ def _pair_gaps(pos, rad, lx, ly, cutoff):
     k = 0
     for i in range(n):
         for j in range(i + 1, n):
-            dx = pos[j, 0] - pos[i, 0]
-            dy = pos[j, 1] - pos[i, 1]
-            dx -= lx * np.round(dx / lx)
-            dy -= ly * np.round(dy / ly)
+            dx, dy = _branch(pos, i, j, lx, ly)
             g = np.sqrt(dx * dx + dy * dy) - rad[i] - rad[j]
             if g < cutoff:
                 pairs[k, 0] = i
