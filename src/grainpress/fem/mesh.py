@@ -250,17 +250,24 @@ def mesh_quality(points: np.ndarray, triangles: np.ndarray) -> dict[str, float]:
 
 
 @njit(cache=True)
-def _relax_overlaps(pos, rad, width, height, periodic, n_iter, tol):
-    """Gradient descent on E = 1/2 sum (overlap)^2 over pairs (and walls for a box).
+def _descend(pos, rad, width, height, periodic, n_iter, tol, stall_every):
+    """Gradient descent on E = 1/2 sum (overlap)^2 over pairs (and walls for a box):
+    each overlapping pair is pushed apart by 0.9 x half its overlap per iteration.
 
-    Returns the largest overlap left, relative to the smallest radius."""
+    Stops when every overlap is below ``tol`` [m] (status 1), when the energy fell by
+    less than 1e-3 of itself over ``stall_every`` iterations (status 0: a jammed,
+    over-compressed configuration whose energy minimum is > 0; ``stall_every`` 0 never
+    stalls) or when the iteration budget is spent (status 0).  Returns (largest overlap
+    left [m], status)."""
     n = pos.shape[0]
     disp = np.zeros_like(pos)
     rmin = rad.min()
     worst = 0.0
+    e_ref = -1.0
     for it in range(n_iter):
         disp[:] = 0.0
         worst = 0.0
+        energy = 0.0
         for i in range(n):
             for j in range(i + 1, n):
                 dx = pos[j, 0] - pos[i, 0]
@@ -271,6 +278,7 @@ def _relax_overlaps(pos, rad, width, height, periodic, n_iter, tol):
                 d = np.sqrt(dx * dx + dy * dy)
                 ov = rad[i] + rad[j] - d
                 if ov > 0.0:
+                    energy += 0.5 * ov * ov
                     if ov > worst:
                         worst = ov
                     if d < 1e-12 * rmin:
@@ -291,15 +299,27 @@ def _relax_overlaps(pos, rad, width, height, periodic, n_iter, tol):
                     if hi > 0.0:
                         disp[i, k] -= hi
                         worst = max(worst, hi)
-        if worst < tol * rmin:
-            return worst / rmin
+        if worst < tol:
+            return worst, 1
+        if stall_every > 0 and it % stall_every == 0:
+            if e_ref > 0.0 and energy > (1.0 - 1e-3) * e_ref:
+                return worst, 0
+            e_ref = energy
         for i in range(n):
             pos[i, 0] += 0.9 * disp[i, 0]
             pos[i, 1] += 0.9 * disp[i, 1]
             if periodic:
                 pos[i, 0] %= width
                 pos[i, 1] %= height
-    return worst / rmin
+    return worst, 0
+
+
+@njit(cache=True)
+def _relax_overlaps(pos, rad, width, height, periodic, n_iter, tol):
+    """:func:`_descend` to overlaps below ``tol`` x the smallest radius; returns the
+    largest overlap left, relative to the smallest radius."""
+    rmin = rad.min()
+    return _descend(pos, rad, width, height, periodic, n_iter, tol * rmin, 0)[0] / rmin
 
 
 def sample_diameters(n: int, d_min: float, d_max: float, distribution: str,
@@ -434,45 +454,10 @@ def _max_overlap_energy(pos, rad, lx, ly):
 
 @njit(cache=True)
 def _relax_periodic(pos, rad, lx, ly, tol, n_iter, stall_every):
-    """Remove the pair overlaps of rigid disks in an lx x ly periodic cell by gradient
-    descent on E = 1/2 sum ov^2 (each overlapping pair pushed apart by 0.9 x half its
-    overlap per iteration).  Returns 1 when every overlap is below ``tol`` [m]; 0 when the
-    descent stalls (the energy fell by less than 1e-3 of itself over ``stall_every``
-    iterations: a jammed, over-compressed configuration whose energy minimum is > 0) or
-    the iteration budget is spent."""
-    n = pos.shape[0]
-    disp = np.zeros_like(pos)
-    e_ref = -1.0
-    for it in range(n_iter):
-        disp[:] = 0.0
-        worst = 0.0
-        energy = 0.0
-        for i in range(n):
-            for j in range(i + 1, n):
-                dx, dy = _branch(pos, i, j, lx, ly)
-                d = np.sqrt(dx * dx + dy * dy)
-                ov = rad[i] + rad[j] - d
-                if ov > 0.0:
-                    energy += 0.5 * ov * ov
-                    if ov > worst:
-                        worst = ov
-                    if d < 1e-12 * rad[i]:
-                        dx, dy, d = 1.0, 0.0, 1.0
-                    ux, uy = dx / d, dy / d
-                    disp[i, 0] -= 0.5 * ov * ux
-                    disp[i, 1] -= 0.5 * ov * uy
-                    disp[j, 0] += 0.5 * ov * ux
-                    disp[j, 1] += 0.5 * ov * uy
-        if worst < tol:
-            return 1
-        if it % stall_every == 0:
-            if e_ref > 0.0 and energy > (1.0 - 1e-3) * e_ref:
-                return 0
-            e_ref = energy
-        for i in range(n):
-            pos[i, 0] = (pos[i, 0] + 0.9 * disp[i, 0]) % lx
-            pos[i, 1] = (pos[i, 1] + 0.9 * disp[i, 1]) % ly
-    return 0
+    """Remove the pair overlaps of rigid disks in an lx x ly periodic cell
+    (:func:`_descend`).  Returns 1 when every overlap is below ``tol`` [m], 0 when the
+    descent stalls (jammed) or the iteration budget is spent."""
+    return _descend(pos, rad, lx, ly, True, n_iter, tol, stall_every)[1]
 
 
 @njit(cache=True)
