@@ -178,7 +178,6 @@ class Simulation:
         self._row_start = np.zeros(n + 1, dtype=np.int64)
         self._ref_pos = particles.position.copy()
         self._ref_size = self._cell_size().copy()
-        self._cpartial = np.zeros((1, 14))
         #: predicted on-step velocities and spins, read by the next force evaluation
         self.vest = particles.velocity.copy()
         self.west = particles.angular_velocity.copy()
@@ -384,7 +383,6 @@ class Simulation:
         self.hist = _nb.merge_history(old_pairs, old_hist, pairs, p.n) if old_pairs.shape[0] else np.zeros((pairs.shape[0], 3))
         self.pairs = pairs
         self._row_start = row_start
-        self._cpartial = np.zeros(((pairs.shape[0] + self.chunk - 1) // self.chunk + 1, 14))
         self._set_domains()
         self._ref_pos = p.position.copy()
         self._ref_size = size.copy()
@@ -392,8 +390,9 @@ class Simulation:
         self._needs_rebuild = False
 
     def _set_domains(self):
-        """Contact domains of the current pair list, their force accumulators and the
-        pairs' law constants."""
+        """Contact domains of the current pair list, their force accumulators, the
+        contact kernel's per-chunk partial sums and the pairs' law constants."""
+        self._cpartial = np.zeros(((self.pairs.shape[0] + self.chunk - 1) // self.chunk + 1, 14))
         self._dom = _laws.domain_split(self.pairs, self.chunk, self.domains, self.particles.n)
         rows = int(self._dom[1][-1])
         self._facc = np.zeros((rows, 3))
@@ -621,7 +620,6 @@ class Simulation:
         self._needs_rebuild = bool(int(st["needs_rebuild"]))
         if self.cell is not None:
             self.cell.size = np.array(st["cell.size"], float)
-        self._cpartial = np.zeros(((self.pairs.shape[0] + self.chunk - 1) // self.chunk + 1, 14))
         self._set_domains()
         self._ppartial = np.zeros(((n + self.chunk - 1) // self.chunk + 1, _it._NP + 4 * nw))
 
