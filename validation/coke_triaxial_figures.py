@@ -5,6 +5,9 @@
     python validation/coke_triaxial_figures.py --s1 s1_rows.npz --s2 s2_rows.npz --s3 s3_rows.npz \
         --probes probes_A.json probes_B.json ... \
         --bands runs/coke/snapshots/S1 runs/coke/snapshots/S3 --band-labels S1 S3 --band-json bands.json
+    python validation/coke_triaxial_figures.py --columns 3 --probe-figure coke_second_order_work_v1.png \
+        --labels A1 B1 C1 A2 ... --probes S1_A_v1.json S1_B_v1.json ...   # a grid of probe panels
+    python validation/coke_triaxial_figures.py --contacts runs/coke/states/S2_A.npz ...  # stresses, Z, sliding
 
 Band angles (Figs. 15-17 of the study): for every snapshot of a shear run, the
 micro-strain (eqs. 19-21, ``snapshot_micro_strain``) from the first snapshot of the run
@@ -35,6 +38,33 @@ def shear(rows):
     r = dict(np.load(rows))
     sel = r["stage"] >= 1
     return {k: v[sel] for k, v in r.items()}
+
+
+def contact_state(state_file, near=0.95):
+    """Wall stresses, coordination number and friction mobilisation of a saved state: the
+    touching particle pairs of ``LabEngine.sim.contacts()`` (wall contacts not counted), Z = 2 M / N,
+    the fraction of contacts flagged sliding by the contact law, and the fraction with
+    |f_t| >= ``near`` * mu * f_n (mu = tan of the friction angle of the state's material)."""
+    from grainpress.protocols.probes import state_material
+    from grainpress.scenario import scenario_from_dict
+
+    mat = state_material(state_file)
+    eng = scenario_from_dict({"kind": "lab", "run": {"name": "contacts"}, "material": mat,
+                              "specimen": {"method": "state", "state_file": str(state_file)},
+                              "stages": [{"type": "hold"}]}).build()     # built only, never advanced
+    c = eng.sim.contacts()
+    n = eng.sim.particles.n
+    nrm = c["branch"] / np.linalg.norm(c["branch"], axis=1)[:, None]
+    ft = c["force"] + c["normal_force"][:, None] * nrm        # f = -f_n n + f_t
+    mob = np.linalg.norm(ft, axis=1) / (np.tan(mat["friction_angle"]) * np.maximum(c["normal_force"], 1e-300))
+    m = c["pairs"].shape[0]
+    sig = eng.stresses()
+    return {"state": str(state_file), "sigma_lateral_kpa": 0.5e-3 * float(sig[0] + sig[1]),
+            "sigma_axial_kpa": 1e-3 * float(sig[2]),
+            "eta": float(3 * (sig[2] - 0.5 * (sig[0] + sig[1])) / sig.sum()),
+            "n_particles": int(n), "n_contacts": int(m), "Z": 2.0 * m / n,
+            "Z_engine": float(eng.sim.coordination()), "sliding_fraction": float(c["sliding"].mean()),
+            f"fraction_above_{near:g}_coulomb": float((mob >= near).mean())}
 
 
 def _wall_distance(snap):
@@ -131,10 +161,17 @@ def main():
     ap.add_argument("--band-labels", nargs="*", default=[])
     ap.add_argument("--band-window", type=float, default=0.02)
     ap.add_argument("--band-json", default=None, help="write the band series here")
+    ap.add_argument("--probe-figure", default="coke_second_order_work.png", help="file name of the probe figure in figures/")
+    ap.add_argument("--columns", type=int, default=0, help="probe panels per row (default: all in one row)")
+    ap.add_argument("--contacts", nargs="*", default=[], help="saved states: print stresses, Z and the sliding fractions (JSON lines)")
     a = ap.parse_args()
-    # the study's unstable cones (section 4.1), by panel label
-    a.paper_cones = {"A1": [], "B1": [(225, 248)], "C1": [(227, 254)], "A3": [], "B3": [(229, 231)], "C3": [(226, 253)]}
+    # the study's unstable cones (section 4.1), by panel label; A2, A3 and B2 are stable in every direction,
+    # C2 (sigma3 = 445 kPa) [249, 251]
+    a.paper_cones = {"A1": [], "B1": [(225, 248)], "C1": [(227, 254)], "A2": [], "B2": [], "C2": [(249, 251)],
+                     "A3": [], "B3": [(229, 231)], "C3": [(226, 253)]}
     OUT.mkdir(exist_ok=True)
+    for f in a.contacts:
+        print(json.dumps(contact_state(f)))
     if a.s1 or a.s2 or a.s3:
         fig, ax = plt.subplots(1, 2, figsize=(10, 4), dpi=100)
         for f, name, pk in ((a.s1, "S1 (100 kPa)", 203), (a.s2, "S2 (250 kPa)", 511), (a.s3, "S3 (100 kPa, 0.15 1/s)", None)):
@@ -170,8 +207,13 @@ def main():
     if a.probes:
         # one panel per state; a panel's files are comma-separated (one per probe method)
         vlabels = a.variant_labels or []
-        fig, axs = plt.subplots(1, len(a.probes), subplot_kw={"projection": "polar"}, figsize=(4.6 * len(a.probes), 5.6), dpi=100)
-        axs = np.atleast_1d(axs)
+        ncol = a.columns if a.columns > 0 else len(a.probes)
+        nrow = -(-len(a.probes) // ncol)
+        fig, axs = plt.subplots(nrow, ncol, subplot_kw={"projection": "polar"}, figsize=(4.6 * ncol, 5.6 * nrow), dpi=100,
+                                squeeze=False)
+        for x in axs.ravel()[len(a.probes):]:
+            x.set_visible(False)
+        axs = axs.ravel()
         for x, group, lab in zip(axs, a.probes, a.labels or a.probes):
             for k, f in enumerate(group.split(",")):
                 p = json.load(open(f))
@@ -191,8 +233,9 @@ def main():
             x.set_yticklabels([])
             x.set_title(f"{lab}\n(radius = d2W + 1; dashed: d2W = 0; grey: paper's cone)", fontsize=8, pad=14)
             x.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.06))
-        fig.subplots_adjust(top=0.84, bottom=0.2, left=0.04, right=0.96, wspace=0.3)
-        fig.savefig(OUT / "coke_second_order_work.png")
+        fig.subplots_adjust(top=1 - 0.16 / nrow, bottom=0.2 / nrow, left=0.04, right=0.96, wspace=0.3,
+                            hspace=0.45 if nrow > 1 else 0.2)
+        fig.savefig(OUT / a.probe_figure)
         plt.close(fig)
     if a.bands:
         series = [band_series(d, a.band_window) for d in a.bands]
