@@ -112,6 +112,25 @@ def neal_threshold(N, V, M, Nbar, Vbar, Mbar, xi1):
     return abs(M / Mbar) ** xi1 + x2 + v ** 4 / (1.0 - x2) - 1.0
 
 
+@njit(cache=True, inline="always")
+def _neal_exceeded(N, V, M, Nbar, Vbar, Mbar, xi1):
+    """``neal_threshold(...) > 0`` without its pow for the common case far inside the
+    surface: for ``|M/Mbar| <= 1`` and ``xi1 >= 1``, ``|M/Mbar|^xi1 <= |M/Mbar|``, so
+    when g with the exponent 1 is <= 0 the threshold is not reached either.  The decision
+    is the same bit for bit: the same terms are summed in the same order, a faithfully
+    rounded pow never exceeds ``|M/Mbar|`` there, and rounded sums are monotone.  (The
+    bond kernel spent about a third of its time in this pow.)"""
+    x = N / Nbar
+    x2 = x * x
+    if x2 < 1.0:
+        m = abs(M / Mbar)
+        if m <= 1.0:
+            v = V / Vbar
+            if m + x2 + v ** 4 / (1.0 - x2) - 1.0 <= 0.0:
+                return False
+    return neal_threshold(N, V, M, Nbar, Vbar, Mbar, xi1) > 0.0
+
+
 @njit(cache=True)
 def _g_of_D(D, eN, eV, eM, omega, xi1):
     """g((1-D) Q~, chi(D)) with e = Q~/chi_0 and its derivative dg/dD."""
@@ -289,10 +308,9 @@ def bond_step(idx, pos, vel, angvel, radius, kn_body, ks_body, periodic, cell_si
             V0 = tau0 * A
             M0 = sigma0 * I / R
             D = dmg[k]
-            chi = (1.0 - D) ** omega
             omd = 1.0 - D
-            g = neal_threshold(omd * Fn, omd * V, omd * M, Nt * chi, V0 * chi, M0 * chi, xi1)
-            if g > 0.0:
+            chi = 1.0 if D == 0.0 else omd ** omega
+            if _neal_exceeded(omd * Fn, omd * V, omd * M, Nt * chi, V0 * chi, M0 * chi, xi1):
                 D, _ = solve_damage(D, Fn / Nt, V / V0, M / M0, omega, xi1)
                 dmg[k] = D
                 if status[k] == INTACT:
