@@ -1,5 +1,7 @@
 """The ``bonded`` scenario kind: validation, specimen, exact restart with bonds."""
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -121,3 +123,72 @@ def test_max_overlap_reaches_the_blow_up_check():
     _push_bonded_pair(b, 0.10)
     with pytest.raises(SimulationError, match=r"overlap by \d+\.\d% of the smaller radius \(limit 5%\)"):
         b.advance(1)
+
+
+def _run_steps(d, steps):
+    e = scenario_from_dict(d).build()
+    e.record()
+    for _ in range(steps // 500):
+        e.advance(500)
+        e.record()
+    return e
+
+
+def test_density_scaling_is_a_strain_rate_increase():
+    """``loading.density_scaling`` s multiplies the masses by s and the time step by sqrt(s)
+    and is recorded in the summary.  With rate-independent laws (linear springs, DPB, local
+    damping) the scaled run at strain rate r is the unscaled run at sqrt(s) r with time
+    stretched by sqrt(s): same steps, same platen displacement per step, velocities x
+    1/sqrt(s), so the same stresses, bond forces, positions and kinetic energies.  The two
+    runs differ only by the rounding of dt x sqrt(s) and r x sqrt(s) (1e-16), which the
+    loose 80-grain packing amplifies chaotically: measured at 3000 steps (2.9 % strain) 2e-7
+    on the platen stress, 1.4e-6 on the bond forces, 1.3e-9 radii on the positions, and
+    1e-2 on the bond forces by 4000 steps.  Tolerances: 1e-5 (stress, energy), 1e-4 (bond
+    forces), 1e-7 radii, at 3000 steps."""
+    base = small("dpb", sigma0=250e6, tau0=250e6)
+    a = copy.deepcopy(base)
+    a["loading"].update(density_scaling=100.0, strain_rate=10.0)
+    b = copy.deepcopy(base)
+    b["loading"].update(density_scaling=1.0, strain_rate=100.0)
+    ea = _run_steps(a, 3000)
+    eb = _run_steps(b, 3000)
+    assert ea.specimen.position.tobytes() == eb.specimen.position.tobytes()  # the same specimen
+    assert ea.sim.dt == pytest.approx(10.0 * eb.sim.dt, rel=1e-12)
+    assert np.allclose(ea.sim.particles.mass, 100.0 * eb.sim.particles.mass, rtol=1e-12, atol=0.0)
+    sa, sb = ea.summary(), eb.summary()
+    assert sa["density_scaling"] == 100.0 and sb["density_scaling"] == 1.0
+    assert sa["steps"] == sb["steps"] == 3000
+    ca, cb = ea.curve(), eb.curve()
+    assert ca["axial_strain"][-1] > 0.025  # a real compression (the platen load has not reached the bottom yet)
+    assert np.allclose(ca["time"], 10.0 * cb["time"], rtol=1e-12)
+    assert np.allclose(ca["axial_strain"], cb["axial_strain"], rtol=1e-12, atol=1e-15)
+    for k in ("top_stress", "kinetic_energy"):
+        scale = np.abs(cb[k]).max()
+        assert scale > 0.0, k
+        assert np.abs(ca[k] - cb[k]).max() <= 1e-5 * scale, k
+    fb = np.abs(eb.bonds.fn).max()
+    assert fb > 0.0
+    assert np.abs(ea.bonds.fn - eb.bonds.fn).max() <= 1e-4 * fb
+    pa, pb = ea.sim.particles, eb.sim.particles
+    assert np.abs(pa.position - pb.position).max() <= 1e-7 * pb.radius.min()
+    with pytest.raises(ScenarioError, match="loading.density_scaling"):
+        scenario_from_dict({"kind": "bonded", "loading": {"density_scaling": 0.5}})
+
+
+def test_bonded_run_is_identical_for_one_and_two_threads():
+    """The bond kernel runs over the bonds in order in one thread and the engine's kernels
+    reduce in fixed chunks and domains, so a bonded run (here with damage: the weak bonds of
+    ``small``) gives the same bits with 1 and 2 threads (the parallel path forced below the
+    engine's 20000-particle threshold)."""
+    out = []
+    for threads in (1, 2):
+        d = small("dpb")
+        d["run"]["threads"] = threads
+        e = scenario_from_dict(d).build()
+        e.sim.parallel_threshold = 0
+        e.advance(1500)
+        assert e.sim.threads == threads
+        out.append((e.sim.particles.position.copy(), e.bonds.damage.copy(), e.sim.wall_force.copy()))
+    assert out[0][1].max() > 0.0  # the damage path ran
+    for x, y in zip(*out):
+        assert x.tobytes() == y.tobytes()

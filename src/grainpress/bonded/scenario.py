@@ -12,8 +12,10 @@ defines ``H0``), moves down at ``strain_rate x H0``, the bottom platen and the
 cylinder are fixed; local damping ``delta`` or viscous ``beta_n = beta_s`` as the
 scenario says; no gravity.  ``loading.max_overlap`` (default 0.25 of the smaller radius) is
 the simulation's blow-up limit; with the linear Table I contacts the overlaps grow with
-the stress and reach it physically in dense specimens (porosity 0.5: at ~5 % strain and
-~90 MPa, where the bonds start to fail), so large-strain runs of those need a larger one.
+the stress and reach it physically (porosity 0.5: at ~5 % strain and ~90 MPa, where the
+bonds start to fail; DPB07 kappa2_2 at full size: 5.6 % strain, ~7 MPa, an unbonded contact
+in a force chain, validation/bonded_oedometer.md section 6.4), so large-strain runs need a
+larger one (the benchmark uses 0.5).
 
 Observables (``record``): nominal axial strain ``dz/H0``, top and bottom platen stresses
 (``F_z / (pi R^2)``, compression positive), radial stress (sum of the particle-cylinder
@@ -106,7 +108,9 @@ class LoadingSpec(Model):
     local_damping: float = Field(0.0, ge=0.0, lt=1.0, description="Cundall's local damping delta [-]")
     viscous_damping: float = Field(0.0, ge=0.0, lt=1.0, description="beta_n = beta_s, fraction of critical [-]")
     dt_safety: float = Field(0.5, gt=0.0, le=1.0, description="time step over the bonded critical one sqrt(m / sum k) (leapfrog limit ~1.4) [-]")
-    density_scaling: float = Field(1.0, ge=1.0, description="mass scaling (quasi-static acceleration; 1 = none) [-]")
+    density_scaling: float = Field(1.0, ge=1.0, description="mass scaling s (quasi-static acceleration; 1 = none): grain density x s, "
+                                   "dt x sqrt(s); without rate-dependent laws the same run as s = 1 at sqrt(s) x strain_rate "
+                                   "(validation/bonded_oedometer.md section 6) [-]")
     max_overlap: float = Field(0.25, gt=0.0, le=1.0, description="pair/wall overlap over the smaller radius that stops the run as a "
                                "blow-up [-]; with the linear Table I contacts the overlaps grow with the stress (porosity 0.5: "
                                "~0.2 at the ~90 MPa where bonds start to fail), so large-strain runs of dense specimens need more")
@@ -279,6 +283,7 @@ class BondedEngine(SimulationClock):
         out: dict[str, Any] = {"n_particles": int(self.sim.particles.n), "n_bonds": int(self.bonds.n), "n_macro": int(self.specimen.n_macro),
                                "porosity": float(self.specimen.porosity), "coordination_standard": float(self.c_std),
                                "coordination_mechanical": float(self.c_mech), "dt": float(self.sim.dt), "steps": int(self.sim.step),
+                               "density_scaling": float(self.scenario.loading.density_scaling),
                                "residual_stress_pa": float(self.specimen.report.get("residual_stress_pa", 0.0)),
                                "broken_bonds": int(self.bonds.counts()["broken"]), "damaged_bonds": int(self.bonds.counts()["damaged"])}
         if c["axial_strain"].size:
