@@ -8,7 +8,9 @@ compressed isotropically by the cell to 0.62 with local damping; for N >= 1e5 th
 prepared packing of a smaller cell is tiled periodically (2x2x2, or 4x4x4 for 1e6),
 which leaves contacts and coordination as they are.  After ``--warmup`` untimed steps
 (the packing is reloaded without its contact history and relaxes), timed: ``--steps`` steps of slow
-compression along z (velocity gradient -0.05 1/s), one JSON line per (N, threads) with
+compression along z (velocity gradient -0.05 1/s), forces only (``contact_sums`` off: no
+energy or stress sums per pair, which LAMMPS' peer input does not compute either;
+``--contact-sums`` times them too), one JSON line per (N, threads) with
 n_particles, threads, particle_steps_per_s, ns_per_particle_step, contacts_per_particle,
 rebuilds, peak_rss_mb, plus solid_fraction, seconds and the machine load.
 
@@ -66,13 +68,14 @@ def tile(pos, L, k):
     return (pos[None, :, :] + shifts[:, None, :]).reshape(-1, 3), L * k
 
 
-def timed(pos, L, steps, threads, warmup):
+def timed(pos, L, steps, threads, warmup, sums=False):
     numba.set_num_threads(threads)
     n = pos.shape[0]
     p = Particles.create(pos, R, density=RHO)
     cell = PeriodicCell(size=np.full(3, L), velocity_gradient=(0.0, 0.0, -0.05))
     sim = Simulation(p, [Material(**MATERIAL)], cell=cell, dt=DT, skin=SKIN)
     sim.threads = threads  # also below the automatic one-thread threshold
+    sim.contact_sums = sums
     sim.run(warmup)  # compile, first rebuild, and the release of the loaded packing (untimed)
     r0 = sim.rebuilds
     t0 = time.perf_counter()
@@ -84,7 +87,7 @@ def timed(pos, L, steps, threads, warmup):
         "particle_steps_per_s": round(n * steps / sec),
         "ns_per_particle_step": round(1e9 * sec / (n * steps), 2),
         "contacts_per_particle": round(sim.coordination(), 3),
-        "rebuilds": sim.rebuilds - r0, "solid_fraction": round(phi, 4),
+        "rebuilds": sim.rebuilds - r0, "solid_fraction": round(phi, 4), "contact_sums": sums,
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),  # process peak so far
         "load_avg_1min": os.getloadavg()[0],
     }
@@ -99,6 +102,7 @@ def main(argv=None):
     ap.add_argument("--warmup", type=int, default=300, help="untimed steps before timing: the packing is loaded without its contact history, "
                     "so the first steps relax it (more rebuilds); timing starts in the steady slow compression")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--contact-sums", action="store_true", help="also sum energies and stress per pair every step")
     args = ap.parse_args(argv)
     threads = args.threads or sorted({1, numba.config.NUMBA_NUM_THREADS})
     base_cache: dict[int, tuple[np.ndarray, float]] = {}
@@ -111,7 +115,7 @@ def main(argv=None):
         pos, L = tile(*base_cache[nb], k) if k > 1 else base_cache[nb]
         steps = args.steps or int(min(4000, max(200, 2e8 / n)))
         for t in threads:
-            print(json.dumps(timed(pos, L, steps, t, args.warmup)), flush=True)
+            print(json.dumps(timed(pos, L, steps, t, args.warmup, args.contact_sums)), flush=True)
 
 
 if __name__ == "__main__":

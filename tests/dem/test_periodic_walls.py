@@ -140,3 +140,37 @@ def test_cylinder_wall_confines_and_its_radius_can_change():
     assert cyl.radius == pytest.approx(R + 0.2 * 100 * sim.dt, rel=1e-12)
     sim.run(1)
     assert sim.wall_force[0, 0] == 0.0  # the wall moved away
+
+
+def test_forces_only_mode_same_trajectory_stress_on_demand(rng):
+    """``contact_sums`` off gives the same motion to round-off, the stress is then
+    evaluated on demand from the contacts at the current positions, and the energy terms
+    it did not sum are NaN (not a stale number).  Not the same bits: the two compiled
+    versions of the law share different subexpressions, and a normal force can differ in
+    its last bit (measured: positions 7e-15 r apart after these 400 steps)."""
+    runs = []
+    noise = rng.normal(0.0, 2e-6, (64, 3))
+    for sums in (True, False):
+        p, cell, a = _sc_lattice(overlap=0.02)
+        p.position[:] += noise
+        cell.velocity_gradient = (-0.5, 0.0, -1.0)
+        sim = Simulation(p, [Material(kn=2e5, friction=0.3, beta_n=0.1)], cell=cell, local_damping=0.1)
+        sim.contact_sums = sums
+        sim.run(400)
+        runs.append(sim)
+    on, off = runs
+    np.testing.assert_allclose(off.particles.position, on.particles.position, rtol=0, atol=1e-12 * 1e-3)
+    np.testing.assert_allclose(off.hist, on.hist, rtol=1e-6, atol=1e-9 * np.abs(on.hist).max())
+    # on: the sum of the last force evaluation (before the last move); off: the contacts
+    # after it.  They differ by one step of a slow compression: relative 1e-3 is ~10x that
+    np.testing.assert_allclose(off.stress(), on.stress(), rtol=1e-3, atol=1e-3 * on.stress()[0, 0])
+    e_on, e_off = on.energy(), off.energy()
+    assert math.isfinite(e_on["balance"]) and e_on["elastic_normal"] > 0
+    for k in ("elastic_normal", "elastic_tangential", "dissipated_friction", "dissipated_viscous", "work_cell", "balance"):
+        assert math.isnan(e_off[k]), k
+    assert e_off["kinetic"] == pytest.approx(e_on["kinetic"], rel=1e-6)
+    assert e_off["dissipated_local"] == pytest.approx(e_on["dissipated_local"], rel=1e-9)
+    off.contact_sums = True
+    off.run(1)  # a summed evaluation gives the current terms back; the accumulated ones stay unknown
+    e = off.energy()
+    assert e["elastic_normal"] > 0 and math.isnan(e["dissipated_friction"])

@@ -204,142 +204,156 @@ def _block_gather(lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, mat
     return cnt
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def _block_law(nb, blk, hertz, damped, dt, g0, g1, g2):
-    """Phase 2 (no indexed access, branch-free: the compiler vectorises it): the contact
-    law of the module docstring on the ``nb`` columns of the block (pair constants and
-    history copied in by the caller; the new history is left in the ``_H`` fields).  Every
-    column is computed; those that do not touch are masked to zero (the history of a pair
-    that does not touch is reset).  Reading ``pc`` and ``hist`` here directly stops the
-    vectorisation (the compiler cannot rule out aliasing): 50 instead of 30 ns per pair."""
-    cf = 2.0 / 3.0 if hertz else 1.0
-    ce = 0.4 if hertz else 0.5
-    for q in range(nb):
-        touch = blk[_TOUCH * _BLK + q] > 0.0
-        d0 = blk[_D * _BLK + q]
-        d1 = blk[(_D + 1) * _BLK + q]
-        d2 = blk[(_D + 2) * _BLK + q]
-        dist = np.sqrt(blk[_DIST2 * _BLK + q])
-        inv = 1.0 / dist
-        n0 = d0 * inv
-        n1 = d1 * inv
-        n2 = d2 * inv
-        ra = blk[_RA * _BLK + q]
-        rb = blk[_RB * _BLK + q]
-        delta = ra + rb - dist
-        la = ra - 0.5 * delta
-        lb = rb - 0.5 * delta
-        wa0 = blk[_WA * _BLK + q]
-        wa1 = blk[(_WA + 1) * _BLK + q]
-        wa2 = blk[(_WA + 2) * _BLK + q]
-        wb0 = blk[_WB * _BLK + q]
-        wb1 = blk[(_WB + 1) * _BLK + q]
-        wb2 = blk[(_WB + 2) * _BLK + q]
-        s0 = la * wa0 + lb * wb0
-        s1 = la * wa1 + lb * wb1
-        s2 = la * wa2 + lb * wb2
-        v0 = blk[_DV * _BLK + q] - (s1 * n2 - s2 * n1)
-        v1 = blk[(_DV + 1) * _BLK + q] - (s2 * n0 - s0 * n2)
-        v2 = blk[(_DV + 2) * _BLK + q] - (s0 * n1 - s1 * n0)
-        vn = v0 * n0 + v1 * n1 + v2 * n2
-        vt0 = v0 - vn * n0
-        vt1 = v1 - vn * n1
-        vt2 = v2 - vn * n2
-        root = np.sqrt(ra * rb / (ra + rb) * delta) if hertz else 1.0
-        kn = blk[_KN * _BLK + q] * root
-        kt = blk[_KT * _BLK + q] * root
-        fn_el = cf * kn * delta
-        e_n = ce * fn_el * delta
-        vne = vn
-        vte0 = vt0
-        vte1 = vt1
-        vte2 = vt2
-        cn = 0.0
-        if damped:
-            s0 = la * blk[_WEA * _BLK + q] + lb * blk[_WEB * _BLK + q]
-            s1 = la * blk[(_WEA + 1) * _BLK + q] + lb * blk[(_WEB + 1) * _BLK + q]
-            s2 = la * blk[(_WEA + 2) * _BLK + q] + lb * blk[(_WEB + 2) * _BLK + q]
-            e0 = blk[_DVE * _BLK + q] - (s1 * n2 - s2 * n1)
-            e1 = blk[(_DVE + 1) * _BLK + q] - (s2 * n0 - s0 * n2)
-            e2 = blk[(_DVE + 2) * _BLK + q] - (s0 * n1 - s1 * n0)
-            vne = e0 * n0 + e1 * n1 + e2 * n2
-            vte0 = e0 - vne * n0
-            vte1 = e1 - vne * n1
-            vte2 = e2 - vne * n2
-            cn = blk[_CN * _BLK + q] * np.sqrt(kn)
-        fn = fn_el - cn * vne
-        # carry the history along: project on the new tangent plane keeping its length,
-        # then turn it by the mean spin about the normal
-        f0 = blk[_H * _BLK + q]
-        f1 = blk[(_H + 1) * _BLK + q]
-        f2 = blk[(_H + 2) * _BLK + q]
-        old2 = f0 * f0 + f1 * f1 + f2 * f2
-        fdn = f0 * n0 + f1 * n1 + f2 * n2
-        f0 -= fdn * n0
-        f1 -= fdn * n1
-        f2 -= fdn * n2
-        new2 = f0 * f0 + f1 * f1 + f2 * f2
-        sc = np.sqrt(old2 / new2) if new2 > 0.0 else 1.0
-        tw = 0.5 * dt * ((wa0 + wb0) * n0 + (wa1 + wb1) * n1 + (wa2 + wb2) * n2)
-        c0 = n1 * f2 - n2 * f1
-        c1 = n2 * f0 - n0 * f2
-        c2 = n0 * f1 - n1 * f0
-        f0 = sc * f0 + tw * c0 + kt * vt0 * dt
-        f1 = sc * f1 + tw * c1 + kt * vt1 * dt
-        f2 = sc * f2 + tw * c2 + kt * vt2 * dt
-        ft2 = f0 * f0 + f1 * f1 + f2 * f2
-        limit = blk[_MU * _BLK + q] * fn_el
-        ftrial = np.sqrt(ft2)
-        sliding = ftrial > limit
-        scl = limit / ftrial if sliding else 1.0
-        f0 *= scl
-        f1 *= scl
-        f2 *= scl
-        ikt = 1.0 / kt
-        d_fric = (ftrial - limit) * limit * ikt if sliding else 0.0
-        e_t = 0.5 * (limit * limit if sliding else ft2) * ikt
-        cs = 0.0
-        if damped:
-            cs = blk[_CS * _BLK + q] * np.sqrt(kt) if not sliding else 0.0
-        t0 = f0 + cs * vte0
-        t1 = f1 + cs * vte1
-        t2 = f2 + cs * vte2
-        blk[_H * _BLK + q] = f0 if touch else 0.0
-        blk[(_H + 1) * _BLK + q] = f1 if touch else 0.0
-        blk[(_H + 2) * _BLK + q] = f2 if touch else 0.0
-        F0 = -fn * n0 + t0 if touch else 0.0
-        F1 = -fn * n1 + t1 if touch else 0.0
-        F2 = -fn * n2 + t2 if touch else 0.0
-        blk[_F * _BLK + q] = F0
-        blk[(_F + 1) * _BLK + q] = F1
-        blk[(_F + 2) * _BLK + q] = F2
-        c0 = n1 * t2 - n2 * t1
-        c1 = n2 * t0 - n0 * t2
-        c2 = n0 * t1 - n1 * t0
-        blk[_C * _BLK + q] = c0
-        blk[(_C + 1) * _BLK + q] = c1
-        blk[(_C + 2) * _BLK + q] = c2
-        blk[_HALF * _BLK + q] = 0.5 * delta
-        # torque contributions as plain products (the particle gather of the parallel
-        # path forms the same products, so both paths round alike)
-        blk[_TA * _BLK + q] = la * c0
-        blk[(_TA + 1) * _BLK + q] = la * c1
-        blk[(_TA + 2) * _BLK + q] = la * c2
-        blk[_TB * _BLK + q] = lb * c0
-        blk[(_TB + 1) * _BLK + q] = lb * c1
-        blk[(_TB + 2) * _BLK + q] = lb * c2
-        blk[_SLIP * _BLK + q] = 1.0 if sliding else 0.0
-        blk[_EN * _BLK + q] = e_n if touch else 0.0
-        blk[_ET * _BLK + q] = e_t if touch else 0.0
-        blk[_DFRIC * _BLK + q] = d_fric if touch else 0.0
-        blk[_DVISC * _BLK + q] = (cn * vne * vne + cs * (vte0 * vte0 + vte1 * vte1 + vte2 * vte2)) * dt if touch else 0.0
-        blk[_SCELL * _BLK + q] = (F0 * g0 * d0 + F1 * g1 * d1 + F2 * g2 * d2) * dt
-        blk[_STRESS * _BLK + q] = -F0 * d0
-        blk[(_STRESS + 1) * _BLK + q] = -F1 * d1
-        blk[(_STRESS + 2) * _BLK + q] = -F2 * d2
-        blk[(_STRESS + 3) * _BLK + q] = -0.5 * (F1 * d2 + F2 * d1)
-        blk[(_STRESS + 4) * _BLK + q] = -0.5 * (F0 * d2 + F2 * d0)
-        blk[(_STRESS + 5) * _BLK + q] = -0.5 * (F0 * d1 + F1 * d0)
+def _make_block_law(sums):
+    """Phase 2 of the pair kernel, compiled once with and once without the per-pair
+    fields that are summed (energies, friction and viscous dissipation, the cell's work,
+    the Love-Weber stress): ``sums`` is a constant of the closure, so each version is
+    branch-free.  A run-time flag tested in the loop stops the vectorisation; the two
+    versions cost about 12 ns per particle-step apart at 4 pairs per particle."""
+
+    @njit(cache=True, error_model="numpy", fastmath={"contract"})
+    def block_law(nb, blk, hertz, damped, dt, g0, g1, g2):
+        """Phase 2 (no indexed access, branch-free: the compiler vectorises it): the contact
+        law of the module docstring on the ``nb`` columns of the block (pair constants and
+        history copied in by the caller; the new history is left in the ``_H`` fields).  Every
+        column is computed; those that do not touch are masked to zero (the history of a pair
+        that does not touch is reset).  Reading ``pc`` and ``hist`` here directly stops the
+        vectorisation (the compiler cannot rule out aliasing): 50 instead of 30 ns per pair."""
+        cf = 2.0 / 3.0 if hertz else 1.0
+        ce = 0.4 if hertz else 0.5
+        for q in range(nb):
+            touch = blk[_TOUCH * _BLK + q] > 0.0
+            d0 = blk[_D * _BLK + q]
+            d1 = blk[(_D + 1) * _BLK + q]
+            d2 = blk[(_D + 2) * _BLK + q]
+            dist = np.sqrt(blk[_DIST2 * _BLK + q])
+            inv = 1.0 / dist
+            n0 = d0 * inv
+            n1 = d1 * inv
+            n2 = d2 * inv
+            ra = blk[_RA * _BLK + q]
+            rb = blk[_RB * _BLK + q]
+            delta = ra + rb - dist
+            la = ra - 0.5 * delta
+            lb = rb - 0.5 * delta
+            wa0 = blk[_WA * _BLK + q]
+            wa1 = blk[(_WA + 1) * _BLK + q]
+            wa2 = blk[(_WA + 2) * _BLK + q]
+            wb0 = blk[_WB * _BLK + q]
+            wb1 = blk[(_WB + 1) * _BLK + q]
+            wb2 = blk[(_WB + 2) * _BLK + q]
+            s0 = la * wa0 + lb * wb0
+            s1 = la * wa1 + lb * wb1
+            s2 = la * wa2 + lb * wb2
+            v0 = blk[_DV * _BLK + q] - (s1 * n2 - s2 * n1)
+            v1 = blk[(_DV + 1) * _BLK + q] - (s2 * n0 - s0 * n2)
+            v2 = blk[(_DV + 2) * _BLK + q] - (s0 * n1 - s1 * n0)
+            vn = v0 * n0 + v1 * n1 + v2 * n2
+            vt0 = v0 - vn * n0
+            vt1 = v1 - vn * n1
+            vt2 = v2 - vn * n2
+            root = np.sqrt(ra * rb / (ra + rb) * delta) if hertz else 1.0
+            kn = blk[_KN * _BLK + q] * root
+            kt = blk[_KT * _BLK + q] * root
+            fn_el = cf * kn * delta
+            e_n = ce * fn_el * delta
+            vne = vn
+            vte0 = vt0
+            vte1 = vt1
+            vte2 = vt2
+            cn = 0.0
+            if damped:
+                s0 = la * blk[_WEA * _BLK + q] + lb * blk[_WEB * _BLK + q]
+                s1 = la * blk[(_WEA + 1) * _BLK + q] + lb * blk[(_WEB + 1) * _BLK + q]
+                s2 = la * blk[(_WEA + 2) * _BLK + q] + lb * blk[(_WEB + 2) * _BLK + q]
+                e0 = blk[_DVE * _BLK + q] - (s1 * n2 - s2 * n1)
+                e1 = blk[(_DVE + 1) * _BLK + q] - (s2 * n0 - s0 * n2)
+                e2 = blk[(_DVE + 2) * _BLK + q] - (s0 * n1 - s1 * n0)
+                vne = e0 * n0 + e1 * n1 + e2 * n2
+                vte0 = e0 - vne * n0
+                vte1 = e1 - vne * n1
+                vte2 = e2 - vne * n2
+                cn = blk[_CN * _BLK + q] * np.sqrt(kn)
+            fn = fn_el - cn * vne
+            # carry the history along: project on the new tangent plane keeping its length,
+            # then turn it by the mean spin about the normal
+            f0 = blk[_H * _BLK + q]
+            f1 = blk[(_H + 1) * _BLK + q]
+            f2 = blk[(_H + 2) * _BLK + q]
+            old2 = f0 * f0 + f1 * f1 + f2 * f2
+            fdn = f0 * n0 + f1 * n1 + f2 * n2
+            f0 -= fdn * n0
+            f1 -= fdn * n1
+            f2 -= fdn * n2
+            new2 = f0 * f0 + f1 * f1 + f2 * f2
+            sc = np.sqrt(old2 / new2) if new2 > 0.0 else 1.0
+            tw = 0.5 * dt * ((wa0 + wb0) * n0 + (wa1 + wb1) * n1 + (wa2 + wb2) * n2)
+            c0 = n1 * f2 - n2 * f1
+            c1 = n2 * f0 - n0 * f2
+            c2 = n0 * f1 - n1 * f0
+            f0 = sc * f0 + tw * c0 + kt * vt0 * dt
+            f1 = sc * f1 + tw * c1 + kt * vt1 * dt
+            f2 = sc * f2 + tw * c2 + kt * vt2 * dt
+            ft2 = f0 * f0 + f1 * f1 + f2 * f2
+            limit = blk[_MU * _BLK + q] * fn_el
+            ftrial = np.sqrt(ft2)
+            sliding = ftrial > limit
+            scl = limit / ftrial if sliding else 1.0
+            f0 *= scl
+            f1 *= scl
+            f2 *= scl
+            ikt = 1.0 / kt
+            d_fric = (ftrial - limit) * limit * ikt if sliding else 0.0
+            e_t = 0.5 * (limit * limit if sliding else ft2) * ikt
+            cs = 0.0
+            if damped:
+                cs = blk[_CS * _BLK + q] * np.sqrt(kt) if not sliding else 0.0
+            t0 = f0 + cs * vte0
+            t1 = f1 + cs * vte1
+            t2 = f2 + cs * vte2
+            blk[_H * _BLK + q] = f0 if touch else 0.0
+            blk[(_H + 1) * _BLK + q] = f1 if touch else 0.0
+            blk[(_H + 2) * _BLK + q] = f2 if touch else 0.0
+            F0 = -fn * n0 + t0 if touch else 0.0
+            F1 = -fn * n1 + t1 if touch else 0.0
+            F2 = -fn * n2 + t2 if touch else 0.0
+            blk[_F * _BLK + q] = F0
+            blk[(_F + 1) * _BLK + q] = F1
+            blk[(_F + 2) * _BLK + q] = F2
+            c0 = n1 * t2 - n2 * t1
+            c1 = n2 * t0 - n0 * t2
+            c2 = n0 * t1 - n1 * t0
+            blk[_C * _BLK + q] = c0
+            blk[(_C + 1) * _BLK + q] = c1
+            blk[(_C + 2) * _BLK + q] = c2
+            blk[_HALF * _BLK + q] = 0.5 * delta
+            # torque contributions as plain products (the particle gather of the parallel
+            # path forms the same products, so both paths round alike)
+            blk[_TA * _BLK + q] = la * c0
+            blk[(_TA + 1) * _BLK + q] = la * c1
+            blk[(_TA + 2) * _BLK + q] = la * c2
+            blk[_TB * _BLK + q] = lb * c0
+            blk[(_TB + 1) * _BLK + q] = lb * c1
+            blk[(_TB + 2) * _BLK + q] = lb * c2
+            blk[_SLIP * _BLK + q] = 1.0 if sliding else 0.0
+            if sums:
+                blk[_EN * _BLK + q] = e_n if touch else 0.0
+                blk[_ET * _BLK + q] = e_t if touch else 0.0
+                blk[_DFRIC * _BLK + q] = d_fric if touch else 0.0
+                blk[_DVISC * _BLK + q] = (cn * vne * vne + cs * (vte0 * vte0 + vte1 * vte1 + vte2 * vte2)) * dt if touch else 0.0
+                blk[_SCELL * _BLK + q] = (F0 * g0 * d0 + F1 * g1 * d1 + F2 * g2 * d2) * dt
+                blk[_STRESS * _BLK + q] = -F0 * d0
+                blk[(_STRESS + 1) * _BLK + q] = -F1 * d1
+                blk[(_STRESS + 2) * _BLK + q] = -F2 * d2
+                blk[(_STRESS + 3) * _BLK + q] = -0.5 * (F1 * d2 + F2 * d1)
+                blk[(_STRESS + 4) * _BLK + q] = -0.5 * (F0 * d2 + F2 * d0)
+                blk[(_STRESS + 5) * _BLK + q] = -0.5 * (F0 * d1 + F1 * d0)
+
+    return block_law
+
+
+_block_law_sums = _make_block_law(True)
+_block_law = _make_block_law(False)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"reassoc", "contract"})
@@ -358,13 +372,15 @@ def _block_sums(nb, blk, sums):
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
            law, per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, dt, hist, out, partial,
-           scatter, facc, tacc, pair_rows, skip):
+           scatter, facc, tacc, pair_rows, skip, with_sums):
     """Pairs lo..hi-1 in blocks of ``_BLK``: gather the particle data (phase 1), apply
     the law (phase 2, vectorised), then in pair order add the touching pairs' forces into
     facc/tacc (``scatter``) or store them in ``out``, and sum energies, the Love-Weber
     stress and the worst overlap (phase 3).  Pairs with ``skip[k]`` set (bonded pairs
     whose contact bond replaces the law, see :mod:`grainpress.dem.bonds`) are treated as
-    not touching; an empty ``skip`` skips none."""
+    not touching; an empty ``skip`` skips none.  ``with_sums`` False: forces only (the
+    energies and the stress of ``partial`` are left at zero; the touching count and the
+    worst overlap are kept)."""
     hertz = law == HERTZ
     damped = False
     for i in range(betan_tab.shape[0]):
@@ -384,12 +400,16 @@ def _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, materia
         nb = min(hi, blo + _BLK) - blo
         cnt = _block_gather(blo, blo + nb, pairs, pos, vel, angvel, vest, west, radius, mass, material, betan_tab, betas_tab,
                             damped, per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, skip, blk, idx, pc, hist)
-        _block_law(nb, blk, hertz, damped, dt, g0, g1, g2)
+        if with_sums:
+            _block_law_sums(nb, blk, hertz, damped, dt, g0, g1, g2)
+        else:
+            _block_law(nb, blk, hertz, damped, dt, g0, g1, g2)
         for q in range(nb):
             hist[blo + q, 0] = blk[_H * _BLK + q]
             hist[blo + q, 1] = blk[(_H + 1) * _BLK + q]
             hist[blo + q, 2] = blk[(_H + 2) * _BLK + q]
-        _block_sums(nb, blk, sums)
+        if with_sums:
+            _block_sums(nb, blk, sums)
         n_touch += cnt
         for t in range(cnt):
             q = idx[t]
@@ -451,7 +471,7 @@ def _reduce(nch, partial, acc, worst):
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
-                       law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc, skip):
+                       law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc, skip, with_sums):
     m = pairs.shape[0]
     nch = (m + chunk - 1) // chunk
     for c in prange(nch):
@@ -460,14 +480,14 @@ def _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, materi
         _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
                law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1], cell_size[2],
                0.5 * cell_size[0], 0.5 * cell_size[1], 0.5 * cell_size[2], vel_grad[0], vel_grad[1], vel_grad[2], dt,
-               hist, out, partial, False, facc, tacc, _NO_ROWS, skip)
+               hist, out, partial, False, facc, tacc, _NO_ROWS, skip, with_sums)
     return nch
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
                       law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc,
-                      skip, dom_chunk, dom_off, pair_rows):
+                      skip, dom_chunk, dom_off, pair_rows, with_sums):
     """Domain d (chunks dom_chunk[d]..dom_chunk[d+1]-1) adds its pairs' forces, in pair
     order, into its own accumulator rows dom_off[d]..dom_off[d+1]-1 of facc/tacc (zeroed
     first; pair k's two particles at rows pair_rows[k]).  Domains run in parallel."""
@@ -482,7 +502,7 @@ def _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, materia
             _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
                    betas_tab, law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1],
                    cell_size[2], 0.5 * cell_size[0], 0.5 * cell_size[1], 0.5 * cell_size[2], vel_grad[0], vel_grad[1],
-                   vel_grad[2], dt, hist, out, partial, True, facc, tacc, pair_rows, skip)
+                   vel_grad[2], dt, hist, out, partial, True, facc, tacc, pair_rows, skip, with_sums)
     return (m + chunk - 1) // chunk
 
 
@@ -555,7 +575,7 @@ def contact_forces(
     pairs, pos, vel, angvel, vest, west, radius, mass, kn_body, ks_body, material,
     mu_tab, betan_tab, betas_tab, estar_tab, gstar_tab, law,
     periodic, cell_size, vel_grad, dt,
-    hist, out, chunk, partial, acc, worst, facc, tacc, skip=None, domains=None, pc=None,
+    hist, out, chunk, partial, acc, worst, facc, tacc, skip=None, domains=None, pc=None, with_sums=True,
 ):
     """Forces of every pair; see the module docstring.
 
@@ -571,7 +591,9 @@ def contact_forces(
     ``partial`` (>= nchunks rows) is scratch; per-chunk sums are added to ``acc`` in chunk
     order.  ``worst`` receives (largest delta/min(r_a, r_b), pair index).  ``skip`` (M,)
     uint8 or None: pairs left out.  ``pc``: the pairs' :func:`pair_constants` (computed
-    here if None)."""
+    here if None).  ``with_sums`` False: forces only; the energy and stress slots of ``acc``
+    are not meaningful after such a call (the accumulated ones do not grow, the current
+    ones read zero)."""
     if skip is None or skip.shape[0] != pairs.shape[0]:
         skip = _NO_SKIP
     if pc is None:
@@ -579,11 +601,11 @@ def contact_forces(
     if domains is not None:
         nch = _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
                                 betas_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,
-                                facc, tacc, skip, domains[0], domains[1], domains[2])
+                                facc, tacc, skip, domains[0], domains[1], domains[2], with_sums)
     else:
         nch = _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
                                  betas_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,
-                                 facc, tacc, skip)
+                                 facc, tacc, skip, with_sums)
     _reduce(nch, partial, acc, worst)
 
 

@@ -151,6 +151,8 @@ class IntegrationSpec(Model):
     local_damping: float = Field(0.0, ge=0, lt=1, description="Cundall's local damping coefficient [-]")
     skin: float | None = Field(None, gt=0, description="Verlet skin [m] (default 0.2 x mean radius)")
     max_overlap: float = Field(0.25, gt=0, le=1, description="overlap / radius that stops the run as a blow-up [-]")
+    contact_sums: bool = Field(True, description="sum contact energies, dissipation and the Love-Weber stress every step "
+                               "(false: forces only, about 8% faster; the contact energy terms are then NaN)")
 
 
 class EndSpec(Model):
@@ -249,6 +251,7 @@ class DemEngine(SimulationClock):
             max_overlap=integ.max_overlap,
         )
         sim = self.sim
+        sim.contact_sums = integ.contact_sums
         for i, w in enumerate(sim.walls):
             if w.kind == "plane":
                 gap = (p.position - w.point) @ w.normal - p.radius

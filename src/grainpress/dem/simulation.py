@@ -130,6 +130,14 @@ class Simulation:
         self.reorder_hooks: list[Callable[[np.ndarray, np.ndarray], None]] = []
         self.parallel_threshold = 20000
         self.hertz_reference_overlap = float(hertz_reference_overlap)
+        #: sum the contact energies, the friction and viscous dissipation, the cell's work
+        #: and the Love-Weber stress over the pairs every step (what the energy balance
+        #: and a stress-controlled cell need).  False: forces only, as LAMMPS and YADE do by
+        #: default (about 8% less per step); ``stress()`` is then evaluated on demand from
+        #: the contacts, and ``energy()`` gives NaN for the contact terms it did not sum
+        self.contact_sums = True
+        self._sums_now = True  # the last force evaluation summed
+        self._sums_gap = False  # some force evaluation since the start did not
         n = particles.n
         nm = len(self.materials)
         if n and (particles.material.min() < 0 or particles.material.max() >= nm):
@@ -411,8 +419,10 @@ class Simulation:
             sim._mu, sim._bn, sim._bs, sim._es, sim._gs, sim._law_id,
             sim._periodic(), sim._cell_size(), sim._grad, sim.dt,
             sim.hist, _NO_OUT, sim.chunk, sim._cpartial, sim.acc, sim._worst,
-            sim._facc, sim._tacc, getattr(sim, "pair_skip", None), sim._dom, sim._pc,
+            sim._facc, sim._tacc, getattr(sim, "pair_skip", None), sim._dom, sim._pc, sim.contact_sums,
         )
+        sim._sums_now = sim.contact_sums
+        sim._sums_gap = sim._sums_gap or not sim.contact_sums
 
     @staticmethod
     def _op_walls(sim):
@@ -490,7 +500,9 @@ class Simulation:
     def energy(self) -> dict[str, float]:
         """Energy terms [J] (state terms at the last force evaluation; dissipation and work
         accumulated since the start) and ``balance`` = kinetic + elastic + dissipated -
-        work, constant when the bookkeeping closes."""
+        work, constant when the bookkeeping closes.  With ``contact_sums`` off, the contact
+        elastic energies (last evaluation not summed) and the contact dissipation and cell
+        work (some evaluation not summed) are NaN, and so are the totals they enter."""
         a = self.acc
         e = {
             "kinetic_translational": a[_it.ACC_KIN_T],
@@ -506,6 +518,11 @@ class Simulation:
             "work_cell": a[_laws.ACC_CELL_WORK],
         }
         e = {k: float(v) for k, v in e.items()}
+        nan = float("nan")
+        if not self._sums_now:
+            e["elastic_normal"] = e["elastic_tangential"] = nan
+        if self._sums_gap:
+            e["dissipated_friction"] = e["dissipated_viscous"] = e["work_cell"] = nan
         e["kinetic"] = e["kinetic_translational"] + e["kinetic_rotational"]
         e["elastic"] = e["elastic_normal"] + e["elastic_tangential"] + e["elastic_wall"]
         e["dissipated"] = e["dissipated_friction"] + e["dissipated_viscous"] + e["dissipated_local"]
@@ -519,10 +536,13 @@ class Simulation:
 
     def stress(self) -> np.ndarray:
         """Love-Weber stress of the periodic cell, compressive positive [Pa]:
-        ``sigma = 1/V sum_c f_c (x) l_c`` (f_c on b from a, l_c = x_b - x_a), contacts only."""
+        ``sigma = 1/V sum_c f_c (x) l_c`` (f_c on b from a, l_c = x_b - x_a), contacts only:
+        the sum of the last force evaluation, or, when that one did not sum
+        (``contact_sums`` off), the contacts at the current positions (:meth:`contacts`)."""
         if self.cell is None:
             raise ScenarioError("stress: the Love-Weber stress needs a periodic cell (volume)")
-        s = self.acc[_laws.ACC_STRESS:_laws.ACC_STRESS + 6]
+        s = self.acc if self._sums_now or self.step == 0 else self._evaluate()[2]
+        s = s[_laws.ACC_STRESS:_laws.ACC_STRESS + 6]
         v = self.cell.volume
         return np.array([[s[0], s[5], s[4]], [s[5], s[1], s[3]], [s[4], s[3], s[2]]]) / v
 
@@ -531,21 +551,29 @@ class Simulation:
         :mod:`grainpress.engine` (the contact law evaluated on a copy of the history, so
         nothing changes; forces include the damping of the current velocities)."""
         p = self.particles
+        pairs, out, _ = self._evaluate()
+        idx, branch, force, fn, overlap, sliding = _laws.contact_table(pairs, p.position, out, self._periodic(), self._cell_size())
+        return {"pairs": pairs[idx].copy(), "branch": branch, "force": force, "normal_force": fn, "overlap": overlap, "sliding": sliding}
+
+    def _evaluate(self):
+        """The contact law at the current positions on a copy of the history: the pair
+        list, the per-pair table and the sums (acc layout); nothing of the run changes."""
+        p = self.particles
         pairs, hist = self.pairs, self.hist
         if self._needs_rebuild and p.n:
             pairs = _nb.build_pair_list(p.position, p.radius, self.skin, self._periodic(), self._origin(), self._cell_size())[0]
             hist = _nb.merge_history(self.pairs, self.hist, pairs, p.n)
         m = pairs.shape[0]
         out = np.zeros((m, 8))
+        acc = np.zeros_like(self.acc)
         _laws.contact_forces(
             pairs, p.position, p.velocity, p.angular_velocity, self.vest, self.west, p.radius, p.mass, self._kn, self._ks, p.material,
             self._mu, self._bn, self._bs, self._es, self._gs, self._law_id,
             self._periodic(), self._cell_size(), self._grad, self.dt,
-            hist.copy(), out, self.chunk, np.zeros(((m + self.chunk - 1) // self.chunk + 1, 14)), np.zeros_like(self.acc), np.zeros(2),
+            hist.copy(), out, self.chunk, np.zeros(((m + self.chunk - 1) // self.chunk + 1, 14)), acc, np.zeros(2),
             self._facc, self._tacc,
         )
-        idx, branch, force, fn, overlap, sliding = _laws.contact_table(pairs, p.position, out, self._periodic(), self._cell_size())
-        return {"pairs": pairs[idx].copy(), "branch": branch, "force": force, "normal_force": fn, "overlap": overlap, "sliding": sliding}
+        return pairs, out, acc
 
     def coordination(self) -> float:
         """Mean number of contacts per particle, 2 C / N."""
@@ -565,7 +593,7 @@ class Simulation:
             "wall_radius": self._wradius.copy(), "wall_vel": self._wvel.copy(), "wall_rvel": self._wrvel.copy(),
             "grad": self._grad.copy(), "worst": self._worst.copy(), "info": self._info.copy(),
             "step": int(self.step), "time": float(self.time), "dt": float(self.dt), "rebuilds": int(self.rebuilds),
-            "needs_rebuild": int(self._needs_rebuild),
+            "needs_rebuild": int(self._needs_rebuild), "sums": int(self._sums_now) + 2 * int(self._sums_gap),
         })
         if self.cell is not None:
             st["cell.size"] = self.cell.size.copy()
@@ -618,6 +646,8 @@ class Simulation:
         self.dt = float(st["dt"])
         self.rebuilds = int(st["rebuilds"])
         self._needs_rebuild = bool(int(st["needs_rebuild"]))
+        sums = int(st.get("sums", 1))
+        self._sums_now, self._sums_gap = bool(sums & 1), bool(sums & 2)
         if self.cell is not None:
             self.cell.size = np.array(st["cell.size"], float)
         self._set_domains()
