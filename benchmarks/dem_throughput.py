@@ -16,6 +16,11 @@ rebuilds, peak_rss_mb, plus solid_fraction, seconds and the machine load.
 
     python benchmarks/dem_throughput.py                 # N = 1e3, 1e4, 1e5
     python benchmarks/dem_throughput.py --sizes 1000000 # add 1e6 (needs minutes)
+    python benchmarks/dem_throughput.py --packing packing_N9261.dump   # LAMMPS' own packing
+
+``--packing``: the packing LAMMPS prepares with /work/shared/peers/lammps/in.dense_random_dump
+(a dump with the box bounds and ``x y z radius`` columns), timed with the same protocol
+(``--tile k`` repeats it k x k x k times), so that both codes run the very same case.
 """
 
 from __future__ import annotations
@@ -63,6 +68,23 @@ def prepare(n: int, seed: int, phi0=0.25, phi1=0.62, steps=20000):
     return p.position.copy(), float(cell.size[0])
 
 
+def read_dump(path):
+    """Positions and cubic cell length of a LAMMPS dump (``ITEM: BOX BOUNDS``, then ``ITEM:
+    ATOMS x y z radius``); the radius must be the benchmark's."""
+    with open(path) as f:
+        lines = f.read().splitlines()
+    b = lines.index(next(ln for ln in lines if ln.startswith("ITEM: BOX BOUNDS")))
+    bounds = np.array([[float(v) for v in lines[b + 1 + k].split()[:2]] for k in range(3)])
+    a = lines.index(next(ln for ln in lines if ln.startswith("ITEM: ATOMS")))
+    cols = lines[a].split()[2:]
+    data = np.loadtxt(lines[a + 1:], ndmin=2)
+    size = bounds[:, 1] - bounds[:, 0]
+    if not np.allclose(size, size[0], rtol=1e-9) or not np.allclose(data[:, cols.index("radius")], R, rtol=1e-6):
+        raise SystemExit(f"{path}: expected a cubic box of spheres of radius {R} m")
+    pos = data[:, [cols.index(c) for c in ("x", "y", "z")]] - bounds[:, 0]
+    return pos - size * np.floor(pos / size), float(size[0])
+
+
 def tile(pos, L, k):
     shifts = np.array([(i, j, l) for i in range(k) for j in range(k) for l in range(k)], float) * L
     return (pos[None, :, :] + shifts[:, None, :]).reshape(-1, 3), L * k
@@ -103,8 +125,16 @@ def main(argv=None):
                     "so the first steps relax it (more rebuilds); timing starts in the steady slow compression")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--contact-sums", action="store_true", help="also sum energies and stress per pair every step")
+    ap.add_argument("--packing", help="time this LAMMPS dump's packing instead of --sizes (see above)")
+    ap.add_argument("--tile", type=int, default=1, help="with --packing: repeat it k x k x k times")
     args = ap.parse_args(argv)
     threads = args.threads or sorted({1, numba.config.NUMBA_NUM_THREADS})
+    if args.packing:
+        pos, L = tile(*read_dump(args.packing), args.tile)
+        steps = args.steps or int(min(4000, max(200, 2e8 / pos.shape[0])))
+        for t in threads:
+            print(json.dumps(timed(pos, L, steps, t, args.warmup, args.contact_sums) | {"packing": args.packing}), flush=True)
+        return
     base_cache: dict[int, tuple[np.ndarray, float]] = {}
     for n in args.sizes:
         k = 1 if n <= 20000 else (2 if n <= 200000 else 4)

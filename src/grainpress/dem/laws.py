@@ -509,7 +509,9 @@ def _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, materia
 @njit(cache=True)
 def _domain_rows(pairs, dom_chunk, chunk, n):
     """Accumulator rows of the contact domains: each domain gives every particle its
-    pairs touch one row (in particle order, the domains' rows one after the other);
+    pairs touch one row (in the order of first touch in the pair list, which, the list
+    being sorted by its first particle, is close to particle order; the domains' rows one
+    after the other);
     returns the domains' first rows (D+1,), each pair's two rows (M, 2), and per particle
     its rows in domain order (CSR: ``ptr`` (n+1,), ``rows``)."""
     m = pairs.shape[0]
@@ -532,16 +534,15 @@ def _domain_rows(pairs, dom_chunk, chunk, n):
                     mark[p] = d
                     touched[t] = p
                     t += 1
-        part = np.sort(touched[:t])
         for q in range(t):
-            row_of[part[q]] = dom_off[d] + q
-            count[part[q] + 1] += 1
+            row_of[touched[q]] = dom_off[d] + q
+            count[touched[q] + 1] += 1
         dom_off[d + 1] = dom_off[d] + t
         for k in range(lo, hi):
             pair_rows[k, 0] = row_of[pairs[k, 0]]
             pair_rows[k, 1] = row_of[pairs[k, 1]]
-    # pass 2: each particle's rows, in domain order (the rows of a domain grow with the
-    # particle, so one sweep over the domains' rows fills them in order)
+    # pass 2: each particle's rows, in domain order (one sweep over the domains in order;
+    # a particle has at most one row per domain)
     ptr = np.cumsum(count)
     fill = ptr[:n].copy()
     rows = np.empty(dom_off[nd], dtype=np.int32)

@@ -73,17 +73,13 @@ def _grid_geometry(pos, n, periodic, cell_lo, cell_size, h_min, max_cells):
     return lo, nc, side
 
 
-@njit(cache=True, error_model="numpy")
-def _cell_of(x, lo, nc, side, periodic):
-    c = np.empty(3, dtype=np.int64)
-    for d in range(3):
-        f = np.floor((x[d] - lo[d]) / side[d])
-        if periodic[d]:
-            k = int(f) % nc[d]
-        else:
-            k = int(min(max(f, 0.0), nc[d] - 1.0))
-        c[d] = k
-    return c
+@njit(cache=True, error_model="numpy", inline="always")
+def _cell_index(x, lo, nc, side, periodic):
+    """Cell of coordinate x along one dimension."""
+    f = np.floor((x - lo) / side)
+    if periodic:
+        return int(f) % nc
+    return int(min(max(f, 0.0), nc - 1.0))
 
 
 @njit(cache=True, error_model="numpy")
@@ -100,8 +96,10 @@ def bin_particles(pos, periodic, cell_lo, cell_size, h_min, max_cells):
     cell_of = np.empty(n, dtype=np.int64)
     counts = np.zeros(ncell + 1, dtype=np.int64)
     for i in range(n):
-        c = _cell_of(pos[i], lo, nc, side, periodic)
-        f = (c[0] * nc[1] + c[1]) * nc[2] + c[2]
+        c0 = _cell_index(pos[i, 0], lo[0], nc[0], side[0], periodic[0])
+        c1 = _cell_index(pos[i, 1], lo[1], nc[1], side[1], periodic[1])
+        c2 = _cell_index(pos[i, 2], lo[2], nc[2], side[2], periodic[2])
+        f = (c0 * nc[1] + c1) * nc[2] + c2
         cell_of[i] = f
         counts[f + 1] += 1
     for c in range(ncell):
@@ -153,10 +151,11 @@ def _cell_range(x, reach, lo, side, nc, periodic):
 
 
 @njit(cache=True, error_model="numpy")
-def _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, out, write_at, limit):
+def _scan(i, pos, radius, cpos, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, out, write_at, limit):
     """Partners of particle i that are not larger than i; if out is non-empty, writes its
     ``limit`` partners (the count of a first call) at out[write_at:], using out[-1] as a
-    spare slot.  Returns the count."""
+    spare slot.  Returns the count.  ``cpos``: centres and radii in cell order (the
+    candidates of a cell column are then read from consecutive memory)."""
     xi0 = pos[i, 0]
     xi1 = pos[i, 1]
     xi2 = pos[i, 2]
@@ -205,10 +204,10 @@ def _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, c
                     # written at the next free slot, which advances only for a partner;
                     # once the particle's slots are full, writes go to the spare last slot
                     j = cell_items[q]
-                    rj = radius[j]
-                    d0 = pos[j, 0] - xi0
-                    d1 = pos[j, 1] - xi1
-                    d2 = pos[j, 2] - xi2
+                    rj = cpos[q, 3]
+                    d0 = cpos[q, 0] - xi0
+                    d1 = cpos[q, 1] - xi1
+                    d2 = cpos[q, 2] - xi2
                     if per0:
                         d0 -= L0 * np.rint(d0 * iL0)
                     if per1:
@@ -238,12 +237,19 @@ def _find_pairs(pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start
     buf = np.empty((nch, cap + 1), dtype=np.int64)  # + the spare slot of _scan
     used = np.zeros(nch, dtype=np.int64)
     counts = np.zeros(n + 1, dtype=np.int64)
+    cpos = np.empty((n, 4))
+    for q in prange(n):
+        j = cell_items[q]
+        cpos[q, 0] = pos[j, 0]
+        cpos[q, 1] = pos[j, 1]
+        cpos[q, 2] = pos[j, 2]
+        cpos[q, 3] = radius[j]
     for c in prange(nch):
         row = buf[c]
         w = 0
         for i in range(c * _SCAN_CHUNK, min(n, (c + 1) * _SCAN_CHUNK)):
             room = cap - w if w < cap else 0
-            f = _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, row, w, room)
+            f = _scan(i, pos, radius, cpos, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, row, w, room)
             counts[i + 1] = f
             w += f
         used[c] = w
@@ -257,7 +263,7 @@ def _find_pairs(pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start
             partner[counts[i0]:counts[i1]] = buf[c, :used[c]]
         else:
             for i in range(i0, i1):
-                _scan(i, pos, radius, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, partner, counts[i],
+                _scan(i, pos, radius, cpos, skin, periodic, cell_size, lo, nc, side, cell_start, cell_items, partner, counts[i],
                       counts[i + 1] - counts[i])
     return counts, partner[:-1]
 
