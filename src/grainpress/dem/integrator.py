@@ -50,7 +50,7 @@ ACC_WALL_FRICTION = 18  # accumulated [J] (particle-wall friction)
 ACC_WALL_VISCOUS = 19  # accumulated [J]
 N_ACC = 20
 
-_NP = 12  # fixed columns of the particle kernel's partial sums
+_NP = 13  # fixed columns of the particle kernel's partial sums
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -84,7 +84,7 @@ def advance_particles(
 
     ``info`` receives: [0] largest squared displacement since the last rebuild (affine
     part excluded), [1] first particle with a non-finite position (-1 if none), [2]
-    largest particle-wall overlap / radius, [3] its particle.  ``wall_force`` (W, 3)
+    largest particle-wall overlap / radius, [3] its particle, [4] the largest radius.  ``wall_force`` (W, 3)
     receives the force of the particles on each wall, ``wall_normal`` (W,) the sum of
     their normal force magnitudes (for a cylinder, the radial load of its pressure).
 
@@ -114,11 +114,13 @@ def advance_particles(
         bad = -1
         w_ratio = -1.0
         w_idx = -1
+        r_max = 0.0
         for w in range(nw):
             for q in range(4):
                 partial[c, _NP + 4 * w + q] = 0.0
         for i in range(lo, hi):
             ri = radius[i]
+            r_max = max(r_max, ri)
             # external forces, then the contact domains' sums in domain order (see
             # grainpress.dem.laws.contact_forces)
             F0 = 0.0
@@ -367,6 +369,7 @@ def advance_particles(
         partial[c, 9] = bad
         partial[c, 10] = w_ratio
         partial[c, 11] = w_idx
+        partial[c, 12] = r_max
     acc[ACC_KIN_T] = 0.0
     acc[ACC_KIN_R] = 0.0
     acc[ACC_WALL_ELASTIC] = 0.0
@@ -379,6 +382,7 @@ def advance_particles(
     info[1] = -1.0
     info[2] = -1.0
     info[3] = -1.0
+    info[4] = 0.0
     for c in range(nch):
         acc[ACC_LOCAL] += partial[c, 0]
         acc[ACC_GRAVITY] += partial[c, 1]
@@ -395,6 +399,7 @@ def advance_particles(
         if partial[c, 10] > info[2]:
             info[2] = partial[c, 10]
             info[3] = partial[c, 11]
+        info[4] = max(info[4], partial[c, 12])
         for w in range(nw):
             wall_force[w, 0] += partial[c, _NP + 4 * w + 0]
             wall_force[w, 1] += partial[c, _NP + 4 * w + 1]

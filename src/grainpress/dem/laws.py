@@ -471,7 +471,8 @@ def _reduce(nch, partial, acc, worst):
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
-                       law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc, skip, with_sums):
+                       law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc, skip, with_sums,
+                       acc, worst):
     m = pairs.shape[0]
     nch = (m + chunk - 1) // chunk
     for c in prange(nch):
@@ -481,13 +482,13 @@ def _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, materi
                law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1], cell_size[2],
                0.5 * cell_size[0], 0.5 * cell_size[1], 0.5 * cell_size[2], vel_grad[0], vel_grad[1], vel_grad[2], dt,
                hist, out, partial, False, facc, tacc, _NO_ROWS, skip, with_sums)
-    return nch
+    _reduce(nch, partial, acc, worst)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
                       law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial, facc, tacc,
-                      skip, dom_chunk, dom_off, pair_rows, with_sums):
+                      skip, dom_chunk, dom_off, pair_rows, with_sums, acc, worst):
     """Domain d (chunks dom_chunk[d]..dom_chunk[d+1]-1) adds its pairs' forces, in pair
     order, into its own accumulator rows dom_off[d]..dom_off[d+1]-1 of facc/tacc (zeroed
     first; pair k's two particles at rows pair_rows[k]).  Domains run in parallel."""
@@ -503,7 +504,7 @@ def _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, materia
                    betas_tab, law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1],
                    cell_size[2], 0.5 * cell_size[0], 0.5 * cell_size[1], 0.5 * cell_size[2], vel_grad[0], vel_grad[1],
                    vel_grad[2], dt, hist, out, partial, True, facc, tacc, pair_rows, skip, with_sums)
-    return (m + chunk - 1) // chunk
+    _reduce((m + chunk - 1) // chunk, partial, acc, worst)
 
 
 @njit(cache=True)
@@ -600,14 +601,13 @@ def contact_forces(
     if pc is None:
         pc = pair_constants(pairs, kn_body, ks_body, material, mu_tab, estar_tab, gstar_tab, law == HERTZ)
     if domains is not None:
-        nch = _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
-                                betas_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,
-                                facc, tacc, skip, domains[0], domains[1], domains[2], with_sums)
+        _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
+                          betas_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,
+                          facc, tacc, skip, domains[0], domains[1], domains[2], with_sums, acc, worst)
     else:
-        nch = _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
-                                 betas_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,
-                                 facc, tacc, skip, with_sums)
-    _reduce(nch, partial, acc, worst)
+        _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
+                           betas_tab, law, periodic, cell_size, vel_grad, dt, hist, out, chunk, partial,
+                           facc, tacc, skip, with_sums, acc, worst)
 
 
 @njit(cache=True)

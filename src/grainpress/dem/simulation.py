@@ -179,7 +179,7 @@ class Simulation:
         self.rebuilds = 0
         self._needs_rebuild = True
         self._worst = np.zeros(2)
-        self._info = np.zeros(4)
+        self._info = np.zeros(5)
         self._grad = np.zeros(3)
         self.pairs = np.zeros((0, 2), dtype=np.int64)
         self.hist = np.zeros((0, 3))
@@ -460,16 +460,19 @@ class Simulation:
                 w.point = sim._wpoint[i].copy()
                 if w.kind == "cylinder":
                     w.radius = float(sim._wradius[i])
+        info = sim._info
         eps = 0.0
         if sim.cell is not None and sim._grad.any():
             sim.cell.size = sim.cell.size * (1.0 + sim._grad * dt)
-            eps = float(np.abs(sim.cell.size / sim._ref_size - 1.0).max())
+            size = sim.cell.size.tolist()
+            ref = sim._ref_size.tolist()
+            eps = max(abs(size[0] / ref[0] - 1.0), abs(size[1] / ref[1] - 1.0), abs(size[2] / ref[2] - 1.0))
         sim.step += 1
         sim.time += dt
         if p.n:
-            moved = 2.0 * math.sqrt(sim._info[0])
+            moved = 2.0 * math.sqrt(info[0])
             if eps > 0.0:  # (the largest radius only matters for a deforming cell)
-                moved += eps * (2.0 * float(p.radius.max()) + sim.skin)
+                moved += eps * (2.0 * info[4] + sim.skin)
             if moved >= sim.skin:
                 sim._needs_rebuild = True
 
@@ -640,7 +643,8 @@ class Simulation:
                 ctrl.set_state({k[len(prefix):]: v for k, v in st.items() if k.startswith(prefix)})
         self._grad = np.array(st["grad"], float)
         self._worst = np.array(st["worst"], float)
-        self._info = np.array(st["info"], float)
+        self._info = np.zeros(5)
+        self._info[:len(st["info"])] = st["info"]  # (states saved before the fifth slot was added have four)
         self.step = int(st["step"])
         self.time = float(st["time"])
         self.dt = float(st["dt"])
