@@ -20,7 +20,9 @@ rebuilds, peak_rss_mb, plus solid_fraction, seconds and the machine load.
 
 ``--packing``: the packing LAMMPS prepares with /work/shared/peers/lammps/in.dense_random_dump
 (a dump with the box bounds and ``x y z radius`` columns), timed with the same protocol
-(``--tile k`` repeats it k x k x k times), so that both codes run the very same case.
+(``--tile k`` repeats it k x k x k times), so that both codes run the very same case;
+``--lammps-data FILE`` writes each timed packing for benchmarks/peers/in.dense_from_data, the
+same protocol in LAMMPS (so LAMMPS can also run grainpress's packings).
 """
 
 from __future__ import annotations
@@ -68,21 +70,42 @@ def prepare(n: int, seed: int, phi0=0.25, phi1=0.62, steps=20000):
     return p.position.copy(), float(cell.size[0])
 
 
-def read_dump(path):
+def read_packing(path):
     """Positions and cubic cell length of a LAMMPS dump (``ITEM: BOX BOUNDS``, then ``ITEM:
-    ATOMS x y z radius``); the radius must be the benchmark's."""
+    ATOMS x y z radius``) or of a data file written by :func:`write_lammps_data`; every
+    radius must be the benchmark's."""
     with open(path) as f:
         lines = f.read().splitlines()
-    b = lines.index(next(ln for ln in lines if ln.startswith("ITEM: BOX BOUNDS")))
-    bounds = np.array([[float(v) for v in lines[b + 1 + k].split()[:2]] for k in range(3)])
-    a = lines.index(next(ln for ln in lines if ln.startswith("ITEM: ATOMS")))
-    cols = lines[a].split()[2:]
-    data = np.loadtxt(lines[a + 1:], ndmin=2)
+    if lines and lines[0].startswith("ITEM:"):
+        b = lines.index(next(ln for ln in lines if ln.startswith("ITEM: BOX BOUNDS")))
+        bounds = np.array([[float(v) for v in lines[b + 1 + k].split()[:2]] for k in range(3)])
+        a = lines.index(next(ln for ln in lines if ln.startswith("ITEM: ATOMS")))
+        cols = lines[a].split()[2:]
+        data = np.loadtxt(lines[a + 1:], ndmin=2)
+        xyz, radius = data[:, [cols.index(c) for c in ("x", "y", "z")]], data[:, cols.index("radius")]
+    else:
+        bounds = np.array([[float(v) for v in next(ln for ln in lines if ln.endswith(f"{ax}lo {ax}hi")).split()[:2]] for ax in "xyz"])
+        a = lines.index(next(ln for ln in lines if ln.startswith("Atoms")))
+        data = np.loadtxt(lines[a + 2:], ndmin=2)
+        xyz, radius = data[:, 4:7], 0.5 * data[:, 2]
     size = bounds[:, 1] - bounds[:, 0]
-    if not np.allclose(size, size[0], rtol=1e-9) or not np.allclose(data[:, cols.index("radius")], R, rtol=1e-6):
+    if not np.allclose(size, size[0], rtol=1e-9) or not np.allclose(radius, R, rtol=1e-6):
         raise SystemExit(f"{path}: expected a cubic box of spheres of radius {R} m")
-    pos = data[:, [cols.index(c) for c in ("x", "y", "z")]] - bounds[:, 0]
+    pos = xyz - bounds[:, 0]
     return pos - size * np.floor(pos / size), float(size[0])
+
+
+def write_lammps_data(path, pos, L):
+    """The packing as a LAMMPS data file (atom_style sphere: id type diameter density x y z)
+    for benchmarks/peers/in.dense_from_data."""
+    n = pos.shape[0]
+    rows = np.column_stack([np.arange(1, n + 1), np.ones(n), np.full(n, D), np.full(n, RHO), pos])
+    with open(path, "w") as f:
+        f.write(f"grainpress dem_throughput packing\n\n{n} atoms\n1 atom types\n\n")
+        for ax in "xyz":
+            f.write(f"0.0 {L!r} {ax}lo {ax}hi\n")
+        f.write("\nAtoms # sphere\n\n")
+        np.savetxt(f, rows, fmt=["%d", "%d", "%.17g", "%.17g", "%.17g", "%.17g", "%.17g"])
 
 
 def tile(pos, L, k):
@@ -125,12 +148,20 @@ def main(argv=None):
                     "so the first steps relax it (more rebuilds); timing starts in the steady slow compression")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--contact-sums", action="store_true", help="also sum energies and stress per pair every step")
-    ap.add_argument("--packing", help="time this LAMMPS dump's packing instead of --sizes (see above)")
+    ap.add_argument("--packing", help="time this packing (LAMMPS dump, or a --lammps-data file) instead of --sizes")
     ap.add_argument("--tile", type=int, default=1, help="with --packing: repeat it k x k x k times")
+    ap.add_argument("--lammps-data", help="also write each timed packing as a LAMMPS data file (FILE, with _N<n> "
+                    "before its extension) for benchmarks/peers/in.dense_from_data")
     args = ap.parse_args(argv)
     threads = args.threads or sorted({1, numba.config.NUMBA_NUM_THREADS})
+    def data_out(pos, L):
+        if args.lammps_data:
+            root, ext = os.path.splitext(args.lammps_data)
+            write_lammps_data(f"{root}_N{pos.shape[0]}{ext}", pos, L)
+
     if args.packing:
-        pos, L = tile(*read_dump(args.packing), args.tile)
+        pos, L = tile(*read_packing(args.packing), args.tile)
+        data_out(pos, L)
         steps = args.steps or int(min(4000, max(200, 2e8 / pos.shape[0])))
         for t in threads:
             print(json.dumps(timed(pos, L, steps, t, args.warmup, args.contact_sums) | {"packing": args.packing}), flush=True)
@@ -143,6 +174,7 @@ def main(argv=None):
             numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
             base_cache[nb] = prepare(nb, args.seed, steps=args.prep_steps)
         pos, L = tile(*base_cache[nb], k) if k > 1 else base_cache[nb]
+        data_out(pos, L)
         steps = args.steps or int(min(4000, max(200, 2e8 / n)))
         for t in threads:
             print(json.dumps(timed(pos, L, steps, t, args.warmup, args.contact_sums)), flush=True)
