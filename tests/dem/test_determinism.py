@@ -26,16 +26,20 @@ def _fingerprint(sim):
     return [p.position.copy(), p.velocity.copy(), p.angular_velocity.copy(), sim.hist.copy(), sim.acc.copy(), sim.wall_force.copy()]
 
 
-def test_one_and_two_threads_bitwise_identical():
+@pytest.mark.parametrize("sums", [True, False])
+def test_one_and_two_threads_bitwise_identical(sums):
     """One thread and two threads (small chunks, four contact domains, so that several
-    chunks and domains run in parallel) give the same bits."""
+    chunks and domains run in parallel) give the same bits, with the per-pair sums and
+    with forces only."""
     a = _box_sim(domains=4)
     a.threads = 1
+    a.contact_sums = sums
     a.run(3000)
     b = _box_sim(domains=4)
     b.threads = 2
+    b.contact_sums = sums
     b.run(3000)
-    assert a.energy()["dissipated_friction"] > 0 and a.rebuilds > 2
+    assert a.rebuilds > 2 and (a.energy()["dissipated_friction"] > 0 or not sums)
     for x, y in zip(_fingerprint(a), _fingerprint(b)):
         assert np.array_equal(x, y)
 
