@@ -128,14 +128,17 @@ def _block_gather(lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, mat
     """Phase 1 (indexed loads): the particle data, pair constants and history of pairs
     lo..hi-1 into the columns of ``blk``, then the touching ones' columns into ``idx``;
     returns their number.  The first loop has no branch and no loop-carried state (the
-    periodic wrap is a multiply by 0 or +-1, exact), so the compiler vectorises it, with
-    gathers for the particle data: 8% less per step than the same loop with branches and
-    the compaction inside.  The compaction runs after it, over the touch flags."""
+    periodic wrap is ``L rint(d/L)``, 0 or +-L exactly), so the compiler schedules it
+    freely (its arithmetic is vectorised; the indexed loads stay scalar, no hardware
+    gathers): 8% less per step than the same loop with branches and the compaction inside.  The compaction runs after it, over the touch flags."""
     nskip = skip.shape[0]
     nb = hi - lo
     w0 = L0 if per0 else 0.0
     w1 = L1 if per1 else 0.0
     w2 = L2 if per2 else 0.0
+    i0 = 1.0 / L0 if per0 else 0.0
+    i1 = 1.0 / L1 if per1 else 0.0
+    i2 = 1.0 / L2 if per2 else 0.0
     for q in range(nb):
         k = lo + q
         a = pairs[k, 0]
@@ -143,9 +146,9 @@ def _block_gather(lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, mat
         d0 = pos[b, 0] - pos[a, 0]
         d1 = pos[b, 1] - pos[a, 1]
         d2 = pos[b, 2] - pos[a, 2]
-        d0 -= w0 * ((1.0 if d0 > hL0 else 0.0) - (1.0 if d0 < -hL0 else 0.0))
-        d1 -= w1 * ((1.0 if d1 > hL1 else 0.0) - (1.0 if d1 < -hL1 else 0.0))
-        d2 -= w2 * ((1.0 if d2 > hL2 else 0.0) - (1.0 if d2 < -hL2 else 0.0))
+        d0 -= w0 * np.rint(d0 * i0)
+        d1 -= w1 * np.rint(d1 * i1)
+        d2 -= w2 * np.rint(d2 * i2)
         ra = radius[a]
         rb = radius[b]
         rsum = ra + rb
