@@ -207,6 +207,21 @@ def _block_gather(lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, mat
     return cnt
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _contact_velocity(u0, u1, u2, la, lb, wa0, wa1, wa2, wb0, wb1, wb2, n0, n1, n2):
+    """Relative velocity of the contact points, ``u - (l_a w_a + l_b w_b) x n`` (``u``:
+    the centres' relative velocity plus the affine part), as its normal component and its
+    tangential part ``(v_n, v_t)``."""
+    s0 = la * wa0 + lb * wb0
+    s1 = la * wa1 + lb * wb1
+    s2 = la * wa2 + lb * wb2
+    v0 = u0 - (s1 * n2 - s2 * n1)
+    v1 = u1 - (s2 * n0 - s0 * n2)
+    v2 = u2 - (s0 * n1 - s1 * n0)
+    vn = v0 * n0 + v1 * n1 + v2 * n2
+    return vn, v0 - vn * n0, v1 - vn * n1, v2 - vn * n2
+
+
 def _make_block_law(sums):
     """Phase 2 of the pair kernel, compiled once with and once without the per-pair
     fields that are summed (energies, friction and viscous dissipation, the cell's work,
@@ -245,16 +260,8 @@ def _make_block_law(sums):
             wb0 = blk[_WB * _BLK + q]
             wb1 = blk[(_WB + 1) * _BLK + q]
             wb2 = blk[(_WB + 2) * _BLK + q]
-            s0 = la * wa0 + lb * wb0
-            s1 = la * wa1 + lb * wb1
-            s2 = la * wa2 + lb * wb2
-            v0 = blk[_DV * _BLK + q] - (s1 * n2 - s2 * n1)
-            v1 = blk[(_DV + 1) * _BLK + q] - (s2 * n0 - s0 * n2)
-            v2 = blk[(_DV + 2) * _BLK + q] - (s0 * n1 - s1 * n0)
-            vn = v0 * n0 + v1 * n1 + v2 * n2
-            vt0 = v0 - vn * n0
-            vt1 = v1 - vn * n1
-            vt2 = v2 - vn * n2
+            vn, vt0, vt1, vt2 = _contact_velocity(blk[_DV * _BLK + q], blk[(_DV + 1) * _BLK + q], blk[(_DV + 2) * _BLK + q],
+                                                  la, lb, wa0, wa1, wa2, wb0, wb1, wb2, n0, n1, n2)
             root = np.sqrt(ra * rb / (ra + rb) * delta) if hertz else 1.0
             kn = blk[_KN * _BLK + q] * root
             kt = blk[_KT * _BLK + q] * root
@@ -266,16 +273,10 @@ def _make_block_law(sums):
             vte2 = vt2
             cn = 0.0
             if damped:
-                s0 = la * blk[_WEA * _BLK + q] + lb * blk[_WEB * _BLK + q]
-                s1 = la * blk[(_WEA + 1) * _BLK + q] + lb * blk[(_WEB + 1) * _BLK + q]
-                s2 = la * blk[(_WEA + 2) * _BLK + q] + lb * blk[(_WEB + 2) * _BLK + q]
-                e0 = blk[_DVE * _BLK + q] - (s1 * n2 - s2 * n1)
-                e1 = blk[(_DVE + 1) * _BLK + q] - (s2 * n0 - s0 * n2)
-                e2 = blk[(_DVE + 2) * _BLK + q] - (s0 * n1 - s1 * n0)
-                vne = e0 * n0 + e1 * n1 + e2 * n2
-                vte0 = e0 - vne * n0
-                vte1 = e1 - vne * n1
-                vte2 = e2 - vne * n2
+                vne, vte0, vte1, vte2 = _contact_velocity(
+                    blk[_DVE * _BLK + q], blk[(_DVE + 1) * _BLK + q], blk[(_DVE + 2) * _BLK + q], la, lb,
+                    blk[_WEA * _BLK + q], blk[(_WEA + 1) * _BLK + q], blk[(_WEA + 2) * _BLK + q],
+                    blk[_WEB * _BLK + q], blk[(_WEB + 1) * _BLK + q], blk[(_WEB + 2) * _BLK + q], n0, n1, n2)
                 cn = blk[_CN * _BLK + q] * np.sqrt(kn)
             fn = fn_el - cn * vne
             # carry the history along: project on the new tangent plane keeping its length,
