@@ -122,23 +122,31 @@ def pair_constants(pairs, kn_body, ks_body, material, mu_tab, estar_tab, gstar_t
     return pc
 
 
+@njit(cache=True, error_model="numpy")
+def _wrap(periodic, cell_size):
+    """Periodic lengths and their inverses, 0 along a non-periodic axis (the minimum image
+    is then ``d - w rint(d i)``, no shift there)."""
+    w = np.zeros(3)
+    i = np.zeros(3)
+    for x in range(3):
+        if periodic[x]:
+            w[x] = cell_size[x]
+            i[x] = 1.0 / cell_size[x]
+    return w[0], w[1], w[2], i[0], i[1], i[2]
+
+
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _block_gather(lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, betan_tab, betas_tab, damped,
-                  per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, skip, blk, idx, pc, hist):
+                  w0, w1, w2, i0, i1, i2, g0, g1, g2, skip, blk, idx, pc, hist):
     """Phase 1 (indexed loads): the particle data, pair constants and history of pairs
     lo..hi-1 into the columns of ``blk``, then the touching ones' columns into ``idx``;
-    returns their number.  The first loop has no branch and no loop-carried state (the
-    periodic wrap is ``L rint(d/L)``, 0 or +-L exactly), so the compiler schedules it
+    returns their number.  ``w``, ``i``: the periodic lengths and their inverses (0 along
+    a non-periodic axis, see :func:`_wrap`).  The first loop has no branch and no
+    loop-carried state (the periodic wrap is ``L rint(d/L)``, 0 or +-L exactly), so the compiler schedules it
     freely (its arithmetic is vectorised; the indexed loads stay scalar, no hardware
     gathers): 8% less per step than the same loop with branches and the compaction inside.  The compaction runs after it, over the touch flags."""
     nskip = skip.shape[0]
     nb = hi - lo
-    w0 = L0 if per0 else 0.0
-    w1 = L1 if per1 else 0.0
-    w2 = L2 if per2 else 0.0
-    i0 = 1.0 / L0 if per0 else 0.0
-    i1 = 1.0 / L1 if per1 else 0.0
-    i2 = 1.0 / L2 if per2 else 0.0
     for q in range(nb):
         k = lo + q
         a = pairs[k, 0]
@@ -375,7 +383,7 @@ def _block_sums(nb, blk, sums):
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
-           law, per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, dt, hist, out, partial,
+           law, w0, w1, w2, i0, i1, i2, g0, g1, g2, dt, hist, out, partial,
            scatter, facc, tacc, pair_rows, skip, with_sums):
     """Pairs lo..hi-1 in blocks of ``_BLK``: gather the particle data (phase 1), apply
     the law (phase 2, vectorised), then in pair order add the touching pairs' forces into
@@ -403,7 +411,7 @@ def _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, materia
     for blo in range(lo, hi, _BLK):
         nb = min(hi, blo + _BLK) - blo
         cnt = _block_gather(blo, blo + nb, pairs, pos, vel, angvel, vest, west, radius, mass, material, betan_tab, betas_tab,
-                            damped, per0, per1, per2, L0, L1, L2, hL0, hL1, hL2, g0, g1, g2, skip, blk, idx, pc, hist)
+                            damped, w0, w1, w2, i0, i1, i2, g0, g1, g2, skip, blk, idx, pc, hist)
         if with_sums:
             _block_law_sums(nb, blk, hertz, damped, dt, g0, g1, g2)
         else:
@@ -479,12 +487,12 @@ def _contacts_parallel(pairs, pos, vel, angvel, vest, west, radius, mass, materi
                        acc, worst):
     m = pairs.shape[0]
     nch = (m + chunk - 1) // chunk
+    w0, w1, w2, i0, i1, i2 = _wrap(periodic, cell_size)
     for c in prange(nch):
         lo = c * chunk
         hi = min(m, lo + chunk)
         _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab, betas_tab,
-               law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1], cell_size[2],
-               0.5 * cell_size[0], 0.5 * cell_size[1], 0.5 * cell_size[2], vel_grad[0], vel_grad[1], vel_grad[2], dt,
+               law, w0, w1, w2, i0, i1, i2, vel_grad[0], vel_grad[1], vel_grad[2], dt,
                hist, out, partial, False, facc, tacc, _NO_ROWS, skip, with_sums)
     _reduce(nch, partial, acc, worst)
 
@@ -498,6 +506,7 @@ def _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, materia
     first; pair k's two particles at rows pair_rows[k]).  Domains run in parallel."""
     m = pairs.shape[0]
     nd = dom_chunk.shape[0] - 1
+    w0, w1, w2, i0, i1, i2 = _wrap(periodic, cell_size)
     for d in prange(nd):
         facc[dom_off[d]:dom_off[d + 1]] = 0.0
         tacc[dom_off[d]:dom_off[d + 1]] = 0.0
@@ -505,8 +514,7 @@ def _contacts_domains(pairs, pos, vel, angvel, vest, west, radius, mass, materia
             lo = c * chunk
             hi = min(m, lo + chunk)
             _chunk(c, lo, hi, pairs, pos, vel, angvel, vest, west, radius, mass, material, pc, betan_tab,
-                   betas_tab, law, periodic[0], periodic[1], periodic[2], cell_size[0], cell_size[1],
-                   cell_size[2], 0.5 * cell_size[0], 0.5 * cell_size[1], 0.5 * cell_size[2], vel_grad[0], vel_grad[1],
+                   betas_tab, law, w0, w1, w2, i0, i1, i2, vel_grad[0], vel_grad[1],
                    vel_grad[2], dt, hist, out, partial, True, facc, tacc, pair_rows, skip, with_sums)
     _reduce((m + chunk - 1) // chunk, partial, acc, worst)
 
