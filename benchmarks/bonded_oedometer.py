@@ -19,7 +19,12 @@ at 5-7 MPa, which the linear Table I spring (2e6 N/m in series) takes with an ov
 records).
 
     PYTHONPATH=src taskset -c 0 python benchmarks/bonded_oedometer.py --scale 0.05 --final-strain 0.05
-    PYTHONPATH=src taskset -c 0 python benchmarks/bonded_oedometer.py --density-scaling 100   # full size, section 6
+    PYTHONPATH=src taskset -c 0 python benchmarks/bonded_oedometer.py --density-scaling 100 --ramp-strain 0.005   # full size, section 6
+
+``--ramp-strain`` (``loading.ramp_strain``) starts the platen along a half-cosine velocity ramp over that
+nominal strain instead of suddenly: with s = 100 the sudden start sends a stress wave that puts the
+two platens 20-37 % apart below 1 % strain and moves their mean by 4 %; the ramp over 0.5 % is part of
+the acceleration, checked against the unscaled, suddenly started run (section 6.3).
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--max-overlap", type=float, default=0.5)
+    ap.add_argument("--ramp-strain", type=float, default=0.0, help="platen velocity ramp over this nominal strain (0: sudden start) [-]")
     ap.add_argument("--record-strain", type=float, default=4e-4, help="nominal strain between two records [-]")
     ap.add_argument("--curve-out", default="", help="write the recorded curve and the JSON line to this .json file")
     a = ap.parse_args(argv)
@@ -56,7 +62,8 @@ def main(argv=None):
                              "specimen": spec,
                              "bonds": {"model": "dpb", "omega": a.omega, "sigma0": 250e6, "tau0": 250e6},
                              "loading": {"strain_rate": a.strain_rate, "final_strain": a.final_strain,
-                                         "density_scaling": a.density_scaling, "max_overlap": a.max_overlap}})
+                                         "density_scaling": a.density_scaling, "max_overlap": a.max_overlap,
+                                         "ramp_strain": a.ramp_strain}})
     t0 = time.perf_counter()
     eng = sc.build()
     t1 = time.perf_counter()
@@ -92,7 +99,7 @@ def main(argv=None):
            "strain_at_peak": s.get("strain_at_peak"), "broken_bonds": s["broken_bonds"], "damaged_bonds": s["damaged_bonds"],
            "E_oed_pa": s.get("E_oed_pa"), "residual_stress_pa": s["residual_stress_pa"], "coordination_standard": s["coordination_standard"],
            "coordination_mechanical": s["coordination_mechanical"], "scale": a.scale, "density_scaling": a.density_scaling,
-           "strain_rate": a.strain_rate, "max_pair_overlap": max_overlap, "max_overlap_limit": a.max_overlap,
+           "strain_rate": a.strain_rate, "ramp_strain": a.ramp_strain, "max_pair_overlap": max_overlap, "max_overlap_limit": a.max_overlap,
            "strain_where_overlap_passed_0.25": over_default,
            "inertial_number_at_peak": a.strain_rate * d_mean * math.sqrt(rho / sig[k]) if sig[k] > 0 else None,
            "max_ke_over_work": float((c["kinetic_energy"][1:][sel] / work[sel]).max()) if sel.any() else None,

@@ -64,7 +64,10 @@ FIG = Path(__file__).resolve().parent / "figures"
 def run(a) -> None:
     data = tomllib.loads(Path(a.scenario).read_text())
     data["run"]["threads"] = 1
-    data["loading"].update(final_strain=a.final_strain, density_scaling=a.density_scaling, max_overlap=a.max_overlap)
+    s = a.density_scaling
+    if a.effective_rate:  # s such that sqrt(s) x strain_rate = effective_rate (the same inertia for every test)
+        s = (a.effective_rate / data["loading"].get("strain_rate", 2.75)) ** 2
+    data["loading"].update(final_strain=a.final_strain, density_scaling=s, max_overlap=a.max_overlap, ramp_strain=a.ramp_strain)
     if a.grow_steps is not None:  # radius-expansion steps of the specimen generation (scenario specimen.grow_steps)
         data["specimen"]["grow_steps"] = a.grow_steps
     sc = scenario_from_dict(data, source=a.scenario)
@@ -281,6 +284,41 @@ def _figure(f, res, name, dm):
     print("figure", p)
 
 
+def table(a) -> None:
+    """One markdown row per run (.npz of ``run``) and the stress-strain curves in one figure:
+    first peak (``analysis.bonds.first_peak``), E_oed up to half its strain, largest drop, the
+    stress at 5 % and at the end, broken / damaged bonds at the end."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from grainpress.analysis.bonds import first_peak, oedometric_modulus
+
+    print("| run | s | first peak [MPa] at strain | largest drop [MPa] | E_oed [MPa] | stress at 5 % / end [MPa] | broken / damaged at end | wall [s] |")
+    print("|---|---|---|---|---|---|---|---|")
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for path in a.npz:
+        d = np.load(path)
+        meta = json.loads(str(d["meta"]))
+        eps = d["curve_axial_strain"]
+        sig = 0.5 * (d["curve_top_stress"] + d["curve_bottom_stress"])
+        j = first_peak(sig)
+        e_oed = oedometric_modulus(eps, sig, (0.0, 0.5 * eps[j]))
+        drop = float((np.maximum.accumulate(sig) - sig).max())
+        sm = meta["summary"]
+        print(f"| {meta['name']} | {sm['density_scaling']:.0f} | {sig[j] / 1e6:.2f} at {100 * eps[j]:.2f} % | {drop / 1e6:.2f} | "
+              f"{e_oed / 1e6:.1f} | {np.interp(0.05, eps, sig) / 1e6:.2f} / {sig[-1] / 1e6:.2f} at {100 * eps[-1]:.1f} % | "
+              f"{sm['broken_bonds']} / {sm['damaged_bonds']} | {meta['wall_s']:.0f} |")
+        ax.plot(100 * eps, sig / 1e6, lw=1, label=meta["name"])
+    ax.set_xlabel("nominal axial strain dz/H0 [%]")
+    ax.set_ylabel("axial stress (mean of the platens) [MPa]")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(a.figure, dpi=110)
+    print("figure", a.figure)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -289,6 +327,10 @@ def main(argv=None):
     r.add_argument("--final-strain", type=float, default=0.2)
     r.add_argument("--density-scaling", type=float, default=100.0)
     r.add_argument("--max-overlap", type=float, default=0.5)
+    r.add_argument("--ramp-strain", type=float, default=0.005, help="platen velocity ramp (loading.ramp_strain) [-]")
+    r.add_argument("--effective-rate", type=float, default=0.0,
+                   help="choose the density scaling s so that sqrt(s) x the scenario's strain rate is this [1/s] "
+                        "(27.5: the inertia of s = 100 at 2.75/s, section 6.2-6.3); overrides --density-scaling")
     r.add_argument("--snap-strains", type=float, nargs="*", default=[0.05, 0.10, 0.15])
     r.add_argument("--grow-steps", type=int, default=None,
                    help="override specimen.grow_steps (slower radius expansion; the kappa 5 Table II count jams at 8000)")
@@ -299,8 +341,11 @@ def main(argv=None):
     r.add_argument("--out", required=True, help="output path without .npz")
     an = sub.add_parser("analyse")
     an.add_argument("npz")
+    t = sub.add_parser("table")
+    t.add_argument("npz", nargs="+")
+    t.add_argument("--figure", required=True, help="path of the stress-strain figure (.png)")
     a = ap.parse_args(argv)
-    run(a) if a.cmd == "run" else analyse(a)
+    {"run": run, "analyse": analyse, "table": table}[a.cmd](a)
 
 
 if __name__ == "__main__":

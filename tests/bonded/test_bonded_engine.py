@@ -192,3 +192,39 @@ def test_bonded_run_is_identical_for_one_and_two_threads():
     assert out[0][1].max() > 0.0  # the damage path ran
     for x, y in zip(*out):
         assert x.tobytes() == y.tobytes()
+
+
+def test_platen_ramp_reaches_its_strain_and_ends_on_time():
+    """``loading.ramp_strain``: the top platen's velocity rises along a half cosine from 0 to
+    v = strain_rate x H0 over t_r = 2 ramp_strain / strain_rate.  The half cosine's mean is
+    v / 2 (integral of (1 - cos(pi x)) / 2 over [0, 1]), so the ramp ends at the nominal
+    strain ramp_strain, and the run ends ramp_strain / strain_rate later than a sudden start.
+    Checked against these hand values: the quadrature of the ramp to 1e-9 (Simpson, 2001
+    points), the recorded strain at t_r and at the end to the strain of one step (the
+    platen moves at most v dt per step)."""
+    from grainpress.bonded.scenario import PlatenRamp
+
+    ramp = PlatenRamp(2.0, 0.5)
+    t = np.linspace(0.0, 0.5, 2001)
+    vz = np.array([ramp(x)[2] for x in t])
+    assert vz[0] == 0.0 and vz[-1] == -2.0 and ramp(0.7)[2] == -2.0
+    h = t[1] - t[0]
+    simpson = h / 3 * (vz[0] + vz[-1] + 4 * vz[1:-1:2].sum() + 2 * vz[2:-1:2].sum())
+    assert simpson == pytest.approx(-2.0 * 0.5 / 2, abs=1e-9)
+    d = small("dpb", sigma0=250e6, tau0=250e6)
+    d["loading"].update(final_strain=0.02, ramp_strain=0.008)
+    e = scenario_from_dict(d).build()
+    rate, dt = 10.0, e.sim.dt
+    step_strain = rate * dt
+    n_ramp = int(round(2 * 0.008 / rate / dt))
+    e.record()
+    e.advance(n_ramp)
+    assert e.observables()["axial_strain"] == pytest.approx(0.008, abs=2 * step_strain)
+    while not e.finished:
+        e.advance(1000)
+    assert e.sim.step == int(np.ceil((0.02 + 0.008) / step_strain - 1e-9))
+    assert e.observables()["axial_strain"] == pytest.approx(0.02, abs=2 * step_strain)
+    with pytest.raises(ScenarioError, match="ramp_strain: must be below final_strain"):
+        scenario_from_dict({"kind": "bonded", "loading": {"final_strain": 0.01, "ramp_strain": 0.01}})
+    with pytest.raises(ScenarioError, match="loading.ramp_strain"):
+        scenario_from_dict({"kind": "bonded", "loading": {"ramp_strain": -0.1}})

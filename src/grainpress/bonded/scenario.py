@@ -8,7 +8,8 @@ macro-voids) in a frictionless stiff cylinder with two platens (Table I walls:
 within ``bonds.gap`` bonded (parallel bond of radius ``lambda min(r_a, r_b)``, SPB =
 brittle parallel bond + contact bond, DPB = damage parallel bond; :mod:`grainpress.dem.bonds`).
 Loading: the top platen, first brought to the top of the highest micro-particle (which
-defines ``H0``), moves down at ``strain_rate x H0``, the bottom platen and the
+defines ``H0``), moves down at ``strain_rate x H0`` (reached along a half-cosine ramp over the nominal
+strain ``loading.ramp_strain`` when it is set, :class:`PlatenRamp`), the bottom platen and the
 cylinder are fixed; local damping ``delta`` or viscous ``beta_n = beta_s`` as the
 scenario says; no gravity.  ``loading.max_overlap`` (default 0.25 of the smaller radius) is
 the simulation's blow-up limit; with the linear Table I contacts the overlaps grow with
@@ -48,7 +49,7 @@ from typing import Any, Literal
 
 import numba
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from ..dem.bonds import BondParams, bonded_simulation
 from ..dem.state import Material, Particles
@@ -114,9 +115,36 @@ class LoadingSpec(Model):
     density_scaling: float = Field(1.0, ge=1.0, description="mass scaling s (quasi-static acceleration; 1 = none): grain density x s, "
                                    "dt x sqrt(s); without rate-dependent laws the same run as s = 1 at sqrt(s) x strain_rate "
                                    "(validation/bonded_oedometer.md section 6) [-]")
+    ramp_strain: float = Field(0.0, ge=0.0, lt=0.9, description="nominal strain over which the platen velocity rises from 0 to "
+                               "strain_rate x H0 along a half cosine (0 = the paper's sudden start) [-]; a sudden start sends a "
+                               "stress wave of about v sqrt(rho_bulk E_oed), which density scaling makes sqrt(s) times larger "
+                               "(validation/bonded_oedometer.md section 6.3)")
     max_overlap: float = Field(0.25, gt=0.0, le=1.0, description="pair/wall overlap over the smaller radius that stops the run as a "
                                "blow-up [-]; with the linear Table I contacts the overlaps grow with the stress (porosity 0.5: "
                                "~0.2 at the ~90 MPa where bonds start to fail), so large-strain runs of dense specimens need more")
+
+
+    @model_validator(mode="after")
+    def _ramp_within_test(self):
+        if self.ramp_strain >= self.final_strain:
+            raise ValueError(f"ramp_strain: must be below final_strain = {self.final_strain} "
+                             f"(got {self.ramp_strain})")
+        return self
+
+
+class PlatenRamp:
+    """Velocity of the top platen (a callable of the time): ``-v (1 - cos(pi t / t_r)) / 2``
+    along z for ``t < t_r``, then ``-v``.  Its mean over the ramp is ``v / 2``, so with
+    ``t_r = 2 ramp_strain / strain_rate`` the ramp ends at the nominal strain
+    ``ramp_strain``, and the acceleration is zero at both ends (no velocity or acceleration
+    jump to start a wave)."""
+
+    def __init__(self, v: float, t_ramp: float):
+        self.v, self.t_ramp = float(v), float(t_ramp)
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        f = 1.0 if t >= self.t_ramp else 0.5 * (1.0 - math.cos(math.pi * t / self.t_ramp))
+        return (0.0, 0.0, -self.v * f)
 
 
 class BondedScenario(Model):
@@ -166,7 +194,8 @@ class BondedEngine(SimulationClock):
         v = ld.strain_rate * self.H0
         walls = [PlaneWall(point=(self.cx, self.cy, c.lo[2]), normal=(0, 0, 1), name="bottom", kn=m.wall_kn, ks=m.wall_ks, friction=m.wall_friction),
                  PlaneWall(point=(self.cx, self.cy, top_z), normal=(0, 0, -1), name="top", kn=m.wall_kn, ks=m.wall_ks,
-                           friction=m.wall_friction, velocity=(0.0, 0.0, -v)),
+                           friction=m.wall_friction,
+                           velocity=PlatenRamp(v, 2.0 * ld.ramp_strain / ld.strain_rate) if ld.ramp_strain > 0 else (0.0, 0.0, -v)),
                  CylinderWall(point=(self.cx, self.cy, c.lo[2]), axis=(0, 0, 1), radius=self.R, name="lateral", kn=m.wall_kn, ks=m.wall_ks,
                               friction=m.wall_friction)]
         p = Particles.create(spec.position, spec.radius, density=m.density * ld.density_scaling)
@@ -175,7 +204,8 @@ class BondedEngine(SimulationClock):
         self.sim, self.bonds = bonded_simulation(p, [mat], sc.bonds.params(), gap=gap, dt_safety=ld.dt_safety, walls=walls,
                                                  local_damping=ld.local_damping, max_overlap=ld.max_overlap)
         self.c_std, self.c_mech = spm.coordination_numbers(self.bonds._idx, p.n)
-        self._end_steps = int(math.ceil(ld.final_strain / (ld.strain_rate * self.sim.dt) - 1e-9))
+        # a ramp of mean velocity v/2 over 2 ramp_strain / strain_rate delays the end by ramp_strain / strain_rate
+        self._end_steps = int(math.ceil((ld.final_strain + ld.ramp_strain) / (ld.strain_rate * self.sim.dt) - 1e-9))
         self._rows: list[tuple[float, ...]] = []
 
     # ----------------------------------------------------------------- contract
