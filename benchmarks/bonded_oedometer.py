@@ -48,6 +48,8 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--max-overlap", type=float, default=0.5)
+    ap.add_argument("--coordination", type=float, default=2.35,
+                    help="standard bond coordination number c_N^pb (Table II: 2.35); 0: every pair within bonds.gap")
     ap.add_argument("--ramp-strain", type=float, default=0.0, help="platen velocity ramp over this nominal strain (0: sudden start) [-]")
     ap.add_argument("--record-strain", type=float, default=4e-4, help="nominal strain between two records [-]")
     ap.add_argument("--curve-out", default="", help="write the recorded curve and the JSON line to this .json file")
@@ -60,7 +62,8 @@ def main(argv=None):
     # count comes from section 2.1's rule (largest count with residual stress < 1 kPa)
     sc = scenario_from_dict({"kind": "bonded", "run": {"name": "DPB07_kappa2_2", "seed": a.seed, "threads": a.threads},
                              "specimen": spec,
-                             "bonds": {"model": "dpb", "omega": a.omega, "sigma0": 250e6, "tau0": 250e6},
+                             "bonds": {"model": "dpb", "omega": a.omega, "sigma0": 250e6, "tau0": 250e6,
+                                       "coordination": a.coordination or None},
                              "loading": {"strain_rate": a.strain_rate, "final_strain": a.final_strain,
                                          "density_scaling": a.density_scaling, "max_overlap": a.max_overlap,
                                          "ramp_strain": a.ramp_strain}})
@@ -97,7 +100,7 @@ def main(argv=None):
            "n_macro": s["n_macro"], "n_bonds": s["n_bonds"], "steps": s["steps"], "dt": s["dt"],
            "final_axial_strain": s.get("final_axial_strain"), "peak_axial_stress_pa": s.get("peak_axial_stress_pa"),
            "strain_at_peak": s.get("strain_at_peak"), "broken_bonds": s["broken_bonds"], "damaged_bonds": s["damaged_bonds"],
-           "E_oed_pa": s.get("E_oed_pa"), "residual_stress_pa": s["residual_stress_pa"], "coordination_standard": s["coordination_standard"],
+           "E_oed_pa": s.get("E_oed_pa"), "residual_stress_pa": s["residual_stress_pa"], "bond_gap": s["bond_gap"], "coordination_standard": s["coordination_standard"],
            "coordination_mechanical": s["coordination_mechanical"], "scale": a.scale, "density_scaling": a.density_scaling,
            "strain_rate": a.strain_rate, "ramp_strain": a.ramp_strain, "max_pair_overlap": max_overlap, "max_overlap_limit": a.max_overlap,
            "strain_where_overlap_passed_0.25": over_default,

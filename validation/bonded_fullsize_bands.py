@@ -13,7 +13,8 @@ nominal strains of ``--snap-strains`` and at the end, stores the bond snapshot
 (``BondedEngine.bonds.snapshot``: bond position - current mid-point of an intact bond, the
 point of breakage of a broken one -, state, damage, step and mode of breakage) and the
 platen positions in one .npz; it prints one progress line per 0.5 % of strain (wall time)
-and a JSON summary.  The engine is not changed.
+and a JSON summary.  The engine is not changed.  ``coordination SCENARIO`` prints the bond network's c and C
+against the bonding gap for the specimen the scenario generates (section 4).
 
 With ``--pos-strains E1 E2 ...`` it also stores the particle centres (float64, in
 particle-id order: the engine reorders its rows spatially) at those nominal strains and at
@@ -68,6 +69,12 @@ def run(a) -> None:
     if a.effective_rate:  # s such that sqrt(s) x strain_rate = effective_rate (the same inertia for every test)
         s = (a.effective_rate / data["loading"].get("strain_rate", 2.75)) ** 2
     data["loading"].update(final_strain=a.final_strain, density_scaling=s, max_overlap=a.max_overlap, ramp_strain=a.ramp_strain)
+    for item in a.set or []:  # --set section.key=value (TOML value), e.g. bonds.gap=4e-5
+        key, _, value = item.partition("=")
+        sec, _, k = key.partition(".")
+        if not k or not value:
+            raise SystemExit(f"--set: expected section.key=value, got {item!r}")
+        data.setdefault(sec, {})[k] = tomllib.loads(f"v = {value}")["v"]
     if a.grow_steps is not None:  # radius-expansion steps of the specimen generation (scenario specimen.grow_steps)
         data["specimen"]["grow_steps"] = a.grow_steps
     sc = scenario_from_dict(data, source=a.scenario)
@@ -286,14 +293,15 @@ def _figure(f, res, name, dm):
 
 def table(a) -> None:
     """One markdown row per run (.npz of ``run``) and the stress-strain curves in one figure:
-    first peak (``analysis.bonds.first_peak``), E_oed up to half its strain, largest drop, the
-    stress at 5 % and at the end, broken / damaged bonds at the end."""
+    first peak (``analysis.bonds.first_peak``), E_oed (the run's summary: from the end of the
+    platen ramp to half the first-peak strain), largest drop, the stress at 5 % and at the end,
+    broken / damaged bonds at the end."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from grainpress.analysis.bonds import first_peak, oedometric_modulus
+    from grainpress.analysis.bonds import first_peak
 
     print("| run | s | first peak [MPa] at strain | largest drop [MPa] | E_oed [MPa] | stress at 5 % / end [MPa] | broken / damaged at end | wall [s] |")
     print("|---|---|---|---|---|---|---|---|")
@@ -304,9 +312,9 @@ def table(a) -> None:
         eps = d["curve_axial_strain"]
         sig = 0.5 * (d["curve_top_stress"] + d["curve_bottom_stress"])
         j = first_peak(sig)
-        e_oed = oedometric_modulus(eps, sig, (0.0, 0.5 * eps[j]))
         drop = float((np.maximum.accumulate(sig) - sig).max())
         sm = meta["summary"]
+        e_oed = sm.get("E_oed_pa", float("nan"))
         print(f"| {meta['name']} | {sm['density_scaling']:.0f} | {sig[j] / 1e6:.2f} at {100 * eps[j]:.2f} % | {drop / 1e6:.2f} | "
               f"{e_oed / 1e6:.1f} | {np.interp(0.05, eps, sig) / 1e6:.2f} / {sig[-1] / 1e6:.2f} at {100 * eps[-1]:.1f} % | "
               f"{sm['broken_bonds']} / {sm['damaged_bonds']} | {meta['wall_s']:.0f} |")
@@ -317,6 +325,24 @@ def table(a) -> None:
     fig.tight_layout()
     fig.savefig(a.figure, dpi=110)
     print("figure", a.figure)
+
+
+def coordination(a) -> None:
+    """Standard and mechanical coordination numbers of the bond network against the bonding
+    gap (in mean diameters), for the specimen a scenario generates (section 4)."""
+    from grainpress.bonded.scenario import build_specimen
+    from grainpress.bonded.specimen import coordination_numbers
+    from grainpress.dem.bonds import find_bond_pairs
+
+    sc = scenario_from_dict(tomllib.loads(Path(a.scenario).read_text()), source=a.scenario)
+    spec = build_specimen(sc)
+    pos, rad = np.ascontiguousarray(spec.position), np.ascontiguousarray(spec.radius)
+    dm = 0.5 * (sc.specimen.d_min + sc.specimen.d_max)
+    print("| gap / d_mean | bonds | c | C |\n|---|---|---|---|")
+    for x in a.gaps:
+        pairs = find_bond_pairs(pos, rad, x * dm)
+        c, cm = coordination_numbers(pairs, rad.shape[0])
+        print(f"| {x:g} | {pairs.shape[0]} | {c:.3f} | {cm:.3f} |")
 
 
 def main(argv=None):
@@ -338,14 +364,19 @@ def main(argv=None):
                    help="nominal strains at which the particle centres (id order, float64) are stored too, as "
                         "<tag>_particle_position with the bond snapshot; particle_id, particle_radius, "
                         "initial_position once; pos_tags lists them (final included)")
+    r.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                   help="override one scenario value (TOML syntax), e.g. --set bonds.gap=4e-5; repeatable")
     r.add_argument("--out", required=True, help="output path without .npz")
     an = sub.add_parser("analyse")
     an.add_argument("npz")
     t = sub.add_parser("table")
     t.add_argument("npz", nargs="+")
     t.add_argument("--figure", required=True, help="path of the stress-strain figure (.png)")
+    co = sub.add_parser("coordination")
+    co.add_argument("scenario")
+    co.add_argument("--gaps", type=float, nargs="+", default=[0.0, 1e-6, 1e-5, 3e-5, 1e-4, 5e-4, 1e-3, 5e-3, 5e-2])
     a = ap.parse_args(argv)
-    {"run": run, "analyse": analyse, "table": table}[a.cmd](a)
+    {"run": run, "analyse": analyse, "table": table, "coordination": coordination}[a.cmd](a)
 
 
 if __name__ == "__main__":

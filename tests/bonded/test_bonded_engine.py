@@ -228,3 +228,29 @@ def test_platen_ramp_reaches_its_strain_and_ends_on_time():
         scenario_from_dict({"kind": "bonded", "loading": {"final_strain": 0.01, "ramp_strain": 0.01}})
     with pytest.raises(ScenarioError, match="loading.ramp_strain"):
         scenario_from_dict({"kind": "bonded", "loading": {"ramp_strain": -0.1}})
+
+
+def test_bond_coordination_target_selects_the_closest_pairs():
+    """``bonds.coordination`` c bonds the N c / 2 pairs of smallest surface gap: the standard
+    coordination number is c up to the rounding of N c / 2 (one bond: 2 / N) and ties (none
+    in a random packing), the reported gap is the largest bonded gap, and every pair closer
+    than it is bonded (compared with bonding all pairs within that gap directly).  A target
+    above what bonds.gap allows is refused, naming the field."""
+    from grainpress.bonded.scenario import gap_for_coordination
+    from grainpress.dem.bonds import find_bond_pairs
+
+    d = small("dpb")
+    d["bonds"]["coordination"] = 1.5
+    e = scenario_from_dict(d).build()
+    n = e.sim.particles.n
+    assert e.c_std == pytest.approx(1.5, abs=2.0 / n + 1e-12)
+    assert 0.0 < e.summary()["bond_gap"] <= 0.05 * 0.5 * (spm.D_MIN + spm.D_MAX)
+    pos, rad = e.specimen.position, e.specimen.radius
+    direct = find_bond_pairs(np.ascontiguousarray(pos), np.ascontiguousarray(rad), e.bond_gap)
+    assert direct.shape[0] == e.bonds.n
+    base = scenario_from_dict(small("dpb")).build()  # every pair within 5 % of the mean diameter
+    assert base.c_std > 1.5 + 4.0 / n
+    assert gap_for_coordination(pos, rad, base.c_std, base.bond_gap) <= base.bond_gap
+    d["bonds"]["coordination"] = base.c_std + 1.0
+    with pytest.raises(ScenarioError, match="bonds.coordination"):
+        scenario_from_dict(d).build()

@@ -51,7 +51,7 @@ import numba
 import numpy as np
 from pydantic import Field, model_validator
 
-from ..dem.bonds import BondParams, bonded_simulation
+from ..dem.bonds import BondParams, bonded_simulation, find_bond_pairs
 from ..dem.state import Material, Particles
 from ..dem.walls import CylinderWall, PlaneWall
 from ..engine import SimulationClock
@@ -98,6 +98,10 @@ class BondSpec(Model):
     d_break: float = Field(0.99, gt=0.0, lt=1.0, description="DPB damage at which a bond is deleted [-]")
     contact_bond: bool | None = Field(None, description="contact bond (no slip, tension) while intact; None: on for spb, off for dpb")
     gap: float = Field(0.05, ge=0.0, le=1.0, description="bond pairs with a surface gap up to this fraction of the mean diameter [-]")
+    coordination: float | None = Field(None, gt=0.0, le=12.0,
+                                       description="standard coordination number c_N^pb = 2 B / N of the bond network (Table II); "
+                                       "set: bond the N c / 2 pairs of smallest surface gap (the gap that gives it, at most "
+                                       "bonds.gap, is reported as bond_gap), instead of every pair within bonds.gap [-]")
 
     def params(self) -> BondParams:
         cb = (self.model == "spb") if self.contact_bond is None else self.contact_bond
@@ -145,6 +149,24 @@ class PlatenRamp:
     def __call__(self, t: float) -> tuple[float, float, float]:
         f = 1.0 if t >= self.t_ramp else 0.5 * (1.0 - math.cos(math.pi * t / self.t_ramp))
         return (0.0, 0.0, -self.v * f)
+
+
+def gap_for_coordination(position: np.ndarray, radius: np.ndarray, coordination: float, max_gap: float) -> float:
+    """The surface gap [m] up to which bonding every pair gives the standard coordination
+    number ``2 B / N = coordination``: the (N c / 2)-th smallest gap among the pairs within
+    ``max_gap`` (pairs with exactly that gap are all bonded, so B may exceed N c / 2 by ties)."""
+    pos = np.ascontiguousarray(position, dtype=float)
+    rad = np.ascontiguousarray(radius, dtype=float)
+    pairs = find_bond_pairs(pos, rad, float(max_gap))
+    want = int(round(0.5 * coordination * rad.shape[0]))
+    if want > pairs.shape[0]:
+        raise ScenarioError(f"bonds.coordination: {coordination} needs {want} bonds, but only {pairs.shape[0]} pairs are within "
+                            f"bonds.gap ({max_gap:.3g} m, c = {2.0 * pairs.shape[0] / rad.shape[0]:.3f}); raise bonds.gap "
+                            f"or lower bonds.coordination")
+    if want == 0:
+        return 0.0
+    d = np.linalg.norm(pos[pairs[:, 1]] - pos[pairs[:, 0]], axis=1) - rad[pairs[:, 0]] - rad[pairs[:, 1]]
+    return float(np.partition(d, want - 1)[want - 1])
 
 
 class BondedScenario(Model):
@@ -201,6 +223,9 @@ class BondedEngine(SimulationClock):
         p = Particles.create(spec.position, spec.radius, density=m.density * ld.density_scaling)
         mat = Material(kn=m.kn, ks=m.ks, friction=m.friction, beta_n=ld.viscous_damping, beta_s=ld.viscous_damping)
         gap = sc.bonds.gap * 0.5 * (sc.specimen.d_min + sc.specimen.d_max)
+        if sc.bonds.coordination is not None:
+            gap = gap_for_coordination(spec.position, spec.radius, sc.bonds.coordination, gap)
+        self.bond_gap = gap
         self.sim, self.bonds = bonded_simulation(p, [mat], sc.bonds.params(), gap=gap, dt_safety=ld.dt_safety, walls=walls,
                                                  local_damping=ld.local_damping, max_overlap=ld.max_overlap)
         self.c_std, self.c_mech = spm.coordination_numbers(self.bonds._idx, p.n)
@@ -323,6 +348,7 @@ class BondedEngine(SimulationClock):
                                "coordination_mechanical": float(self.c_mech), "dt": float(self.sim.dt), "steps": int(self.sim.step),
                                "density_scaling": float(self.scenario.loading.density_scaling),
                                "residual_stress_pa": float(self.specimen.report.get("residual_stress_pa", 0.0)),
+                               "bond_gap": float(self.bond_gap),
                                "broken_bonds": int(self.bonds.counts()["broken"]), "damaged_bonds": int(self.bonds.counts()["damaged"])}
         if c["axial_strain"].size:
             s = 0.5 * (c["top_stress"] + c["bottom_stress"])
@@ -332,10 +358,12 @@ class BondedEngine(SimulationClock):
                        strain_at_peak=float(c["axial_strain"][k]), first_peak_stress_pa=float(s[j]),
                        strain_at_first_peak=float(c["axial_strain"][j]),
                        largest_drop_pa=float((np.maximum.accumulate(s) - s).max()))
-            # E_oed over the linear-elastic stage: up to half the strain of the first peak
+            # E_oed over the linear-elastic stage: up to half the strain of the first peak, from the end of
+            # the platen ramp (inside it the platens are not yet in balance)
             hi = 0.5 * float(c["axial_strain"][j])
+            lo = self.scenario.loading.ramp_strain
             try:
-                out["E_oed_pa"] = oedometric_modulus(c["axial_strain"], s, (0.0, hi)) if hi > 0 else float("nan")
+                out["E_oed_pa"] = oedometric_modulus(c["axial_strain"], s, (lo, hi)) if hi > lo else float("nan")
             except Exception:  # fewer than two samples before half the peak strain
                 out["E_oed_pa"] = float("nan")
         out.update({k: float(v) for k, v in self.bands().items() if k.startswith("band") or k == "n_profile_bands"})
