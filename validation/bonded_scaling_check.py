@@ -24,6 +24,7 @@ them back and prints the comparison of section 6:
     PYTHONPATH=src taskset -c 0 python validation/bonded_scaling_check.py run 1 1.0001 10 100 1000   # (~12 min, one thread)
     PYTHONPATH=src python validation/bonded_scaling_check.py table
     PYTHONPATH=src python validation/bonded_scaling_check.py figure   # validation/figures/bonded_scaling.png
+    PYTHONPATH=src python validation/bonded_scaling_check.py fullsize REF.json RUN.json ...   # full-size curves, section 6.3
 """
 
 from __future__ import annotations
@@ -190,10 +191,40 @@ def figure(scalings=(1.0, 100.0, 1000.0)) -> Path:
     return out
 
 
+def fullsize(ref: str, others: list[str], strains=(0.0025, 0.005, 0.0075, 0.01, 0.015, 0.02)) -> str:
+    """Markdown comparison of full-size curves written by ``benchmarks/bonded_oedometer.py
+    --curve-out`` (section 6.3): the reference's mean platen stress at ``strains``, every other
+    run's relative difference from it there, the platen imbalance mean |top - bottom| / mean
+    over 0.5-1 % and 1-2 %, and E_oed fitted over 0.5-2 %."""
+    from grainpress.analysis.bonds import oedometric_modulus
+
+    def load(f):
+        c = {q: np.asarray(v) for q, v in json.loads(Path(f).read_text())["curve"].items()}
+        return c["axial_strain"], 0.5 * (c["top_stress"] + c["bottom_stress"]), np.abs(c["top_stress"] - c["bottom_stress"])
+
+    def row(name, e, sig, diff, cells):
+        imb = [diff[(e > lo) & (e <= hi)].mean() / sig[(e > lo) & (e <= hi)].mean() for lo, hi in ((0.005, 0.01), (0.01, 0.02))]
+        return (f"| {name} | " + " | ".join(cells) + f" | {100 * imb[0]:.2f} % / {100 * imb[1]:.2f} % | "
+                f"{oedometric_modulus(e, sig, (0.005, 0.02)) / 1e6:.1f} |")
+
+    e0, s0, d0 = load(ref)
+    at0 = np.interp(strains, e0, s0)
+    lines = ["| run | " + " | ".join(f"{100 * x:g} %" for x in strains) + " | imbalance 0.5-1 % / 1-2 % | E_oed 0.5-2 % [MPa] |",
+             "|---" * (len(strains) + 3) + "|",
+             row(Path(ref).stem + " [MPa]", e0, s0, d0, [f"{v / 1e6:.3f}" for v in at0])]
+    for f in others:
+        e, sig, d = load(f)
+        lines.append(row(Path(f).stem, e, sig, d, [f"{100 * (v / v0 - 1):+.2f} %" for v, v0 in zip(np.interp(strains, e, sig), at0)]))
+    return "\n".join(lines)
+
+
 if __name__ == "__main__":
     args = sys.argv[1:]
-    if not args or args[0] not in ("run", "table", "figure"):
+    if not args or args[0] not in ("run", "table", "figure", "fullsize"):
         raise SystemExit(__doc__)
+    if args[0] == "fullsize":
+        print(fullsize(args[1], args[2:]))
+        raise SystemExit(0)
     if args[0] == "figure":
         print(figure())
         raise SystemExit(0)
