@@ -188,6 +188,8 @@ def analyse(a) -> None:
     f = np.load(a.npz)
     meta = json.loads(str(f["meta"]))
     dm = meta["macro_diameter"]
+    if a.name:  # the outputs are named after it (keeps the figures of earlier runs of the same test)
+        meta["name"] = a.name
     res = {"name": meta["name"], "macro_diameter": dm, "porosity": meta["porosity"], "snapshots": []}
     prev_broken = None
     for tag in [str(t) for t in f["tags"]]:
@@ -294,16 +296,18 @@ def _figure(f, res, name, dm):
 def table(a) -> None:
     """One markdown row per run (.npz of ``run``) and the stress-strain curves in one figure:
     first peak (``analysis.bonds.first_peak``), E_oed (the run's summary: from the end of the
-    platen ramp to half the first-peak strain), largest drop, the stress at 5 % and at the end,
+    platen ramp to half the first-peak strain; in brackets over 0.5-2 %, the same range for
+    every run), largest drop, the stress at 5 % and at the end,
     broken / damaged bonds at the end."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from grainpress.analysis.bonds import first_peak
+    from grainpress.analysis.bonds import first_peak, oedometric_modulus
 
-    print("| run | s | first peak [MPa] at strain | largest drop [MPa] | E_oed [MPa] | stress at 5 % / end [MPa] | broken / damaged at end | wall [s] |")
+    print("| run | s | first peak [MPa] at strain | largest drop [MPa] | E_oed [MPa] (0.5-2 %) | stress at 5 % / end [MPa] | "
+          "broken / damaged at end | wall [s] |")
     print("|---|---|---|---|---|---|---|---|")
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for path in a.npz:
@@ -316,7 +320,7 @@ def table(a) -> None:
         sm = meta["summary"]
         e_oed = sm.get("E_oed_pa", float("nan"))
         print(f"| {meta['name']} | {sm['density_scaling']:.0f} | {sig[j] / 1e6:.2f} at {100 * eps[j]:.2f} % | {drop / 1e6:.2f} | "
-              f"{e_oed / 1e6:.1f} | {np.interp(0.05, eps, sig) / 1e6:.2f} / {sig[-1] / 1e6:.2f} at {100 * eps[-1]:.1f} % | "
+              f"{e_oed / 1e6:.1f} ({oedometric_modulus(eps, sig, (0.005, 0.02)) / 1e6:.1f}) | {np.interp(0.05, eps, sig) / 1e6:.2f} / {sig[-1] / 1e6:.2f} at {100 * eps[-1]:.1f} % | "
               f"{sm['broken_bonds']} / {sm['damaged_bonds']} | {meta['wall_s']:.0f} |")
         ax.plot(100 * eps, sig / 1e6, lw=1, label=meta["name"])
     ax.set_xlabel("nominal axial strain dz/H0 [%]")
@@ -369,6 +373,8 @@ def main(argv=None):
     r.add_argument("--out", required=True, help="output path without .npz")
     an = sub.add_parser("analyse")
     an.add_argument("npz")
+    an.add_argument("--name", default="", help="name of the outputs (default: the run's name), "
+                    "validation/figures/bonded_full_<name>_bands.json|png")
     t = sub.add_parser("table")
     t.add_argument("npz", nargs="+")
     t.add_argument("--figure", required=True, help="path of the stress-strain figure (.png)")
