@@ -2,13 +2,22 @@
 macro-voids 2.5 mm, nominal strain rate 2.75/s to 30 % nominal axial strain, no damping.
 
 Full size: 16,492 micro-particles and the paper's 2,244 macro-voids (Table II; the
-count rule of section 2.1 is not re-run at full size).  ``--scale s`` multiplies the
-grain count by s (quick reduced run; the macro-void count then follows section 2.1's rule), ``--final-strain`` shortens the test, ``--density-scaling``
-is the only quasi-static acceleration offered (off by default; masses x s, dt x sqrt(s): the
-same run as one at sqrt(s) times the strain rate, see validation/bonded_oedometer.md section 6
-for the check against the repeat-to-repeat scatter).  Prints one JSON line:
-wall_s, n_particles, n_bonds, final_axial_strain, peak_axial_stress_pa, broken_bonds, ...
-(``error`` and the strain reached when the engine stops a run).
+count rule of section 2.1 is not re-run at full size), bonded to Table II's standard
+coordination number c = 2.35 (``--coordination``; 0 bonds every pair within the 5 % gap
+instead).  ``--scale s`` multiplies the grain count by s (quick reduced run; the macro-void
+count then follows section 2.1's rule), ``--final-strain`` shortens the test.
+
+The quasi-static acceleration, on by default and checked against the repeat-to-repeat scatter
+in validation/bonded_oedometer.md section 6.3b: ``--density-scaling 25`` (masses x s, dt x
+sqrt(s): the same run as one at sqrt(s) times the strain rate) with ``--ramp-strain 0.005``
+(``loading.ramp_strain``: the platen starts along a half-cosine velocity ramp over the first
+0.5 % of strain instead of suddenly; a sudden start sends a stress wave of about
+v sqrt(s rho_bulk E_oed) that keeps the platens apart for several per cent of strain).
+``--density-scaling 1 --ramp-strain 0`` is the paper's loading as it is (about 1.7 h).
+
+Prints one JSON line: wall_s, n_particles, n_bonds, final_axial_strain,
+peak_axial_stress_pa, broken_bonds, ... (``error`` and the strain reached when the engine
+stops a run).
 
 ``--max-overlap`` (default 0.5, the scenario's default is 0.25) is the engine's blow-up
 limit on a pair or wall overlap over the smaller radius.  In this test it is reached
@@ -18,13 +27,8 @@ at 5-7 MPa, which the linear Table I spring (2e6 N/m in series) takes with an ov
 (xi2 sigma0 A ~ 960 N).  ``max_pair_overlap`` reports the largest seen (sampled at the
 records).
 
+    PYTHONPATH=src taskset -c 0 python benchmarks/bonded_oedometer.py                          # full size, section 6.3b
     PYTHONPATH=src taskset -c 0 python benchmarks/bonded_oedometer.py --scale 0.05 --final-strain 0.05
-    PYTHONPATH=src taskset -c 0 python benchmarks/bonded_oedometer.py --density-scaling 100 --ramp-strain 0.005   # full size, section 6
-
-``--ramp-strain`` (``loading.ramp_strain``) starts the platen along a half-cosine velocity ramp over that
-nominal strain instead of suddenly: with s = 100 the sudden start sends a stress wave that puts the
-two platens 20-37 % apart below 1 % strain and moves their mean by 4 %; the ramp over 0.5 % is part of
-the acceleration, checked against the unscaled, suddenly started run (section 6.3).
 """
 
 from __future__ import annotations
@@ -43,14 +47,14 @@ def main(argv=None):
     ap.add_argument("--scale", type=float, default=1.0)
     ap.add_argument("--final-strain", type=float, default=0.3)
     ap.add_argument("--strain-rate", type=float, default=2.75)
-    ap.add_argument("--density-scaling", type=float, default=1.0)
+    ap.add_argument("--density-scaling", type=float, default=25.0)
     ap.add_argument("--omega", type=float, default=0.6)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--max-overlap", type=float, default=0.5)
     ap.add_argument("--coordination", type=float, default=2.35,
                     help="standard bond coordination number c_N^pb (Table II: 2.35); 0: every pair within bonds.gap")
-    ap.add_argument("--ramp-strain", type=float, default=0.0, help="platen velocity ramp over this nominal strain (0: sudden start) [-]")
+    ap.add_argument("--ramp-strain", type=float, default=0.005, help="platen velocity ramp over this nominal strain (0: sudden start) [-]")
     ap.add_argument("--record-strain", type=float, default=4e-4, help="nominal strain between two records [-]")
     ap.add_argument("--curve-out", default="", help="write the recorded curve and the JSON line to this .json file")
     a = ap.parse_args(argv)

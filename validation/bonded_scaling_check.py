@@ -194,7 +194,7 @@ def figure(scalings=(1.0, 100.0, 1000.0)) -> Path:
 def fullsize(ref: str, others: list[str], strains=(0.0025, 0.005, 0.0075, 0.01, 0.015, 0.02)) -> str:
     """Markdown comparison of full-size curves written by ``benchmarks/bonded_oedometer.py
     --curve-out`` (section 6.3): the reference's mean platen stress at ``strains``, every other
-    run's relative difference from it there, the platen imbalance mean |top - bottom| / mean
+    run's relative difference from it there and its mean absolute value over 0.5-2 %, the platen imbalance mean |top - bottom| / mean
     over 0.5-1 % and 1-2 %, and E_oed fitted over 0.5-2 %."""
     from grainpress.analysis.bonds import oedometric_modulus
 
@@ -209,12 +209,17 @@ def fullsize(ref: str, others: list[str], strains=(0.0025, 0.005, 0.0075, 0.01, 
 
     e0, s0, d0 = load(ref)
     at0 = np.interp(strains, e0, s0)
-    lines = ["| run | " + " | ".join(f"{100 * x:g} %" for x in strains) + " | imbalance 0.5-1 % / 1-2 % | E_oed 0.5-2 % [MPa] |",
-             "|---" * (len(strains) + 3) + "|",
-             row(Path(ref).stem + " [MPa]", e0, s0, d0, [f"{v / 1e6:.3f}" for v in at0])]
+    grid = np.linspace(0.005, 0.02, 151)
+    g0 = np.interp(grid, e0, s0)
+    lines = ["| run | " + " | ".join(f"{100 * x:g} %" for x in strains) + " | mean abs. difference 0.5-2 % "
+             "| imbalance 0.5-1 % / 1-2 % | E_oed 0.5-2 % [MPa] |",
+             "|---" * (len(strains) + 4) + "|",
+             row(Path(ref).stem + " [MPa]", e0, s0, d0, [f"{v / 1e6:.3f}" for v in at0] + ["–"])]
     for f in others:
         e, sig, d = load(f)
-        lines.append(row(Path(f).stem, e, sig, d, [f"{100 * (v / v0 - 1):+.2f} %" for v, v0 in zip(np.interp(strains, e, sig), at0)]))
+        mean_abs = float(np.mean(np.abs(np.interp(grid, e, sig) / g0 - 1.0)))
+        lines.append(row(Path(f).stem, e, sig, d, [f"{100 * (v / v0 - 1):+.2f} %" for v, v0 in zip(np.interp(strains, e, sig), at0)]
+                         + [f"{100 * mean_abs:.2f} %"]))
     return "\n".join(lines)
 
 
