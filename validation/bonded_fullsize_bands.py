@@ -1,7 +1,7 @@
 """Full-size Table II runs of the bonded study with the broken-bond positions saved, and the
 compaction-band analysis of them (validation/bonded_oedometer.md section 6.5).
 
-Run (one thread, core 0; s = 100, max_overlap 0.5 as in section 6.3-6.4)::
+Run (one thread, core 0; s = 25 by default, the platen ramp and max_overlap 0.5 as in section 6.3b-6.4)::
 
     PYTHONPATH=src taskset -c 0 .venv/bin/python validation/bonded_fullsize_bands.py run \
         scenarios/bonded/DPB05_kappa2_2.toml --final-strain 0.2 --out /tmp/bonded_bands/DPB05_kappa2_2
@@ -355,12 +355,13 @@ def main(argv=None):
     r = sub.add_parser("run")
     r.add_argument("scenario")
     r.add_argument("--final-strain", type=float, default=0.2)
-    r.add_argument("--density-scaling", type=float, default=100.0)
+    r.add_argument("--density-scaling", type=float, default=25.0)
     r.add_argument("--max-overlap", type=float, default=0.5)
     r.add_argument("--ramp-strain", type=float, default=0.005, help="platen velocity ramp (loading.ramp_strain) [-]")
     r.add_argument("--effective-rate", type=float, default=0.0,
                    help="choose the density scaling s so that sqrt(s) x the scenario's strain rate is this [1/s] "
-                        "(27.5: the inertia of s = 100 at 2.75/s, section 6.2-6.3); overrides --density-scaling")
+                        "(13.75: the inertia of s = 25 at 2.75/s, the checked acceleration of section 6.3b; the "
+                        "section 6.6 runs used 27.5, s = 100); overrides --density-scaling")
     r.add_argument("--snap-strains", type=float, nargs="*", default=[0.05, 0.10, 0.15])
     r.add_argument("--grow-steps", type=int, default=None,
                    help="override specimen.grow_steps (slower radius expansion; the kappa 5 Table II count jams at 8000)")
