@@ -83,19 +83,10 @@ def test_cycle_from_loading_checkpoint_equals_full_cycle(tmp_path, loading_run):
 
 
 def test_graft_refuses_a_different_scenario(tmp_path, loading_run):
-    load = loading_run
     other = _scenario(True, 200)
     other["contact"]["friction"] = 0.2
-    try:
-        ncr.graft_cycle(load, tmp_path / "g", other)
-    except SystemExit as exc:
-        assert "differs" in str(exc)
-    else:
-        raise AssertionError("graft_cycle accepted a loading run of another friction")
+    with pytest.raises(SystemExit, match="differs"):
+        ncr.graft_cycle(loading_run, tmp_path / "g", other)
     odd = _scenario(True, 150)  # not a multiple of the loading run's 100
-    try:
-        ncr.graft_cycle(load, tmp_path / "g2", odd)
-    except SystemExit as exc:
-        assert "snapshot_every" in str(exc)
-    else:
-        raise AssertionError("graft_cycle accepted a snapshot interval it cannot reproduce")
+    with pytest.raises(SystemExit, match="snapshot_every"):
+        ncr.graft_cycle(loading_run, tmp_path / "g2", odd)
