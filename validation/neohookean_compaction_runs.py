@@ -229,34 +229,26 @@ def markdown(result: dict) -> str:
                          f"{pr['nonaffine_mean_past_phi_j']:.2f}, {pr['nonaffine_max_past_phi_j']:.2f} | "
                          f"{r['wall_time_s']:.0f} |")
     if result["cycles"]:
-        full = any("phi_end" in c for c in result["cycles"])
-        if not full:  # tables written before the residual packing fraction was added
-            lines += ["", "| mu_f | unloaded from Phi | mean (s_L - s_UL)/s_L | max | wall time [s] |",
-                      "|---|---|---|---|---|"]
-            for c in result["cycles"]:
-                lines.append(f"| {c['friction']:g} | {c['target']:.3f} | {c['lu_mean']:.3f} | {c['lu_max']:.3f} | "
-                             f"{c['wall_time_s']:.0f} |")
-        else:
-            lines += ["", "| mu_f | unloaded from Phi | mean (s_L - s_UL)/s_L | max | over Phi | Phi_J (loading) |"
-                          " Phi_end (unloaded) | recovered Phi_max - Phi_end | max s_bottom/E | wall time [s] |",
-                      "|" + "---|" * 10]
-            for c in result["cycles"]:
-                wt = f"{c['wall_time_s']:.0f}"
-                if np.isfinite(c.get("loading_wall_time_s", np.nan)):
-                    wt += f" ({c['wall_time_s'] - c['loading_wall_time_s']:.0f} unloading from a loading run)"
-                lines.append(f"| {c['friction']:g} | {c['target']:.3f} | {c['lu_mean']:.3f} | {c['lu_max']:.3f} | "
-                             f"{c['lu_from']:.3f}–{c['lu_to']:.3f} | {c['phi_j']:.3f} | {c['phi_end']:.3f} | "
-                             f"{c['recovered']:.3f} | {c['s_max']:.4f} | {wt} |")
-            lines += ["", "| mu_f | unloaded from Phi | wall work to the turn W_L [J/m] | over the cycle W_c [J/m] |"
-                          " W_c / W_L | damping to the turn / W_L | damping in unloading / W_L |"
-                          " friction to the turn / W_L | friction in unloading / W_L |",
-                      "|" + "---|" * 9]
-            for c in result["cycles"]:
-                wl = c["work_loading"]
-                lines.append(f"| {c['friction']:g} | {c['target']:.3f} | {wl:.3f} | {c['work_cycle']:.3f} | "
-                             f"{c['work_cycle'] / wl:.3f} | {c['damping_turn'] / wl:.3f} | "
-                             f"{(c['damping_cycle'] - c['damping_turn']) / wl:.3f} | {c['frictional_turn'] / wl:.3f} | "
-                             f"{(c['frictional_cycle'] - c['frictional_turn']) / wl:.3f} |")
+        lines += ["", "| mu_f | unloaded from Phi | mean (s_L - s_UL)/s_L | max | over Phi | Phi_J (loading) |"
+                      " Phi_end (unloaded) | recovered Phi_max - Phi_end | max s_bottom/E | wall time [s] |",
+                  "|" + "---|" * 10]
+        for c in result["cycles"]:
+            wt = f"{c['wall_time_s']:.0f}"
+            if np.isfinite(c.get("loading_wall_time_s", np.nan)):
+                wt += f" ({c['wall_time_s'] - c['loading_wall_time_s']:.0f} unloading from a loading run)"
+            lines.append(f"| {c['friction']:g} | {c['target']:.3f} | {c['lu_mean']:.3f} | {c['lu_max']:.3f} | "
+                         f"{c['lu_from']:.3f}–{c['lu_to']:.3f} | {c['phi_j']:.3f} | {c['phi_end']:.3f} | "
+                         f"{c['recovered']:.3f} | {c['s_max']:.4f} | {wt} |")
+        lines += ["", "| mu_f | unloaded from Phi | wall work to the turn W_L [J/m] | over the cycle W_c [J/m] |"
+                      " W_c / W_L | damping to the turn / W_L | damping in unloading / W_L |"
+                      " friction to the turn / W_L | friction in unloading / W_L |",
+                  "|" + "---|" * 9]
+        for c in result["cycles"]:
+            wl = c["work_loading"]
+            lines.append(f"| {c['friction']:g} | {c['target']:.3f} | {wl:.3f} | {c['work_cycle']:.3f} | "
+                         f"{c['work_cycle'] / wl:.3f} | {c['damping_turn'] / wl:.3f} | "
+                         f"{(c['damping_cycle'] - c['damping_turn']) / wl:.3f} | {c['frictional_turn'] / wl:.3f} | "
+                         f"{(c['frictional_cycle'] - c['frictional_turn']) / wl:.3f} |")
     return "\n".join(lines)
 
 
