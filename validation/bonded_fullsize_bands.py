@@ -304,7 +304,7 @@ def table(a) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from grainpress.analysis.bonds import first_peak, oedometric_modulus
+    from grainpress.analysis.bonds import oedometric_modulus
 
     print("| run | s | first peak [MPa] at strain | largest drop [MPa] | E_oed [MPa] (0.5-2 %) | stress at 5 % / end [MPa] | "
           "broken / damaged at end | wall [s] |")
@@ -315,11 +315,10 @@ def table(a) -> None:
         meta = json.loads(str(d["meta"]))
         eps = d["curve_axial_strain"]
         sig = 0.5 * (d["curve_top_stress"] + d["curve_bottom_stress"])
-        j = first_peak(sig)
-        drop = float((np.maximum.accumulate(sig) - sig).max())
-        sm = meta["summary"]
+        sm = meta["summary"]  # the engine's summary of this curve: first peak, largest drop, E_oed
         e_oed = sm.get("E_oed_pa", float("nan"))
-        print(f"| {meta['name']} | {sm['density_scaling']:.0f} | {sig[j] / 1e6:.2f} at {100 * eps[j]:.2f} % | {drop / 1e6:.2f} | "
+        print(f"| {meta['name']} | {sm['density_scaling']:.0f} | {sm['first_peak_stress_pa'] / 1e6:.2f} at "
+              f"{100 * sm['strain_at_first_peak']:.2f} % | {sm['largest_drop_pa'] / 1e6:.2f} | "
               f"{e_oed / 1e6:.1f} ({oedometric_modulus(eps, sig, (0.005, 0.02)) / 1e6:.1f}) | {np.interp(0.05, eps, sig) / 1e6:.2f} / {sig[-1] / 1e6:.2f} at {100 * eps[-1]:.1f} % | "
               f"{sm['broken_bonds']} / {sm['damaged_bonds']} | {meta['wall_s']:.0f} |")
         ax.plot(100 * eps, sig / 1e6, lw=1, label=meta["name"])

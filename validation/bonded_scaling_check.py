@@ -199,8 +199,9 @@ def fullsize(ref: str, others: list[str], strains=(0.0025, 0.005, 0.0075, 0.01, 
     from grainpress.analysis.bonds import oedometric_modulus
 
     def load(f):
-        c = {q: np.asarray(v) for q, v in json.loads(Path(f).read_text())["curve"].items()}
-        return c["axial_strain"], 0.5 * (c["top_stress"] + c["bottom_stress"]), np.abs(c["top_stress"] - c["bottom_stress"])
+        r = json.loads(Path(f).read_text())
+        eps, sig = _axial(r)
+        return eps, sig, np.abs(np.asarray(r["curve"]["top_stress"]) - np.asarray(r["curve"]["bottom_stress"]))
 
     def row(name, e, sig, diff, cells):
         imb = [diff[(e > lo) & (e <= hi)].mean() / sig[(e > lo) & (e <= hi)].mean() for lo, hi in ((0.005, 0.01), (0.01, 0.02))]
