@@ -2,7 +2,9 @@
 test_hertz.py)."""
 
 import numpy as np
+import scipy.sparse as sp
 
+from grainpress.fem import contact as C
 from grainpress.fem.materials import Material
 from grainpress.fem.mesh import assemble_disks
 from grainpress.fem.solvers import ContactSettings, FemSystem, Walls
@@ -92,3 +94,36 @@ def test_windowed_closest_segment_matches_full_scan():
             assert _segment_d2(x, bn, 0, m, jb, px, py, sx, sy) == (d2, xi)
             n_checked += 1
     assert n_checked == 800
+
+
+def _contact_tangent(s, x):
+    t = s._evaluate(x, x, 0.0, np.zeros((0, 2)))
+    r, c, v = C.contact_tangent_coo(x, s.mesh.boundary_nodes, t["code"], t["na"], t["nb"], t["rec"], s.l0, s.eps_n,
+                                    s.eps_t, s.contact.friction, s.contact.wall_friction)
+    return sp.coo_matrix((v, (r, c)), shape=(x.size, x.size)).toarray(), t
+
+
+def test_normal_contact_tangent_matches_finite_differences():
+    """Two frictionless disks pressed 10% of R into each other (deep, as when the pores of
+    a lattice close): the contact tangent against central differences of minus the contact
+    forces, on slave and master nodes in contact.  The penalty energy is smooth while no
+    node changes segment, so the exact Hessian matches to the differencing error (step
+    1e-9 R: below 1e-6 of the largest entry); the tangent without the rotation of the
+    normal and the sliding of xi (the former one) is off by 26% of the largest entry here."""
+    m = assemble_disks(np.array([[0.0, 0.0], [1.9 * R, 0.3 * R]]), np.array([R, R]), 100)
+    s = FemSystem(m, Material(1e6, 0.4, density=1000.0), ContactSettings(penalty=10, tangential_ratio=0.0))
+    x = m.points.copy()
+    K, t = _contact_tangent(s, x)
+    active = np.flatnonzero(t["code"][:, 0] != C.EMPTY)
+    assert active.size >= 6 and t["rec"][active, 0, C.C_GAP].min() < -0.05 * R
+    h = 1e-9 * R
+    dofs = 2 * m.boundary_nodes[active]
+    worst = 0.0
+    for dof in np.concatenate([dofs, dofs + 1]):
+        xp, xm = x.ravel().copy(), x.ravel().copy()
+        xp[dof] += h
+        xm[dof] -= h
+        col = -(s._evaluate(xp.reshape(-1, 2), x, 0.0, np.zeros((0, 2)))["f_con"].ravel()
+                - s._evaluate(xm.reshape(-1, 2), x, 0.0, np.zeros((0, 2)))["f_con"].ravel()) / (2 * h)
+        worst = max(worst, np.abs(col - K[:, dof]).max())
+    assert worst < 1e-6 * np.abs(K).max()

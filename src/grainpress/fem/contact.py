@@ -538,10 +538,21 @@ def scatter_contact_forces(boundary_nodes, code, node_a, node_b, rec, l0, eps_n,
 
 
 @njit(cache=True)
-def contact_tangent_coo(boundary_nodes, code, node_a, node_b, rec, l0, eps_n, eps_t, mu_pp, mu_wall):
-    """Tangent of minus the contact forces (COO), geometric terms of the normal rotation
-    neglected: eps_n l w w^T n n^T, plus eps_t l w w^T t t^T (stick) or
-    mu eps_n l sign(f_t) w w^T t n^T (slip), w = (1, -(1 - xi), -xi) on (s, a, b)."""
+def contact_tangent_coo(x, boundary_nodes, code, node_a, node_b, rec, l0, eps_n, eps_t, mu_pp, mu_wall):
+    """Tangent of minus the contact forces (COO) on the nodes (s, a, b) of every contact.
+
+    Normal part: the exact Hessian of the penalty energy 1/2 k g^2, k = eps_n l_s::
+
+        k (N N^T + g H),   H = -(T N0^T + N0 T^T)/l - g/l^2 N0 N0^T
+
+    with N = w n, T = w t, N0 = (0, -n, n), w = (1, -(1 - xi), -xi) and l = |x_b - x_a|
+    (the second variation of g = (x_s - x_a) . n through the rotation of n and the
+    sliding of xi; Wriggers, Computational Contact Mechanics, 2nd ed., sect. 9.1).  At a
+    master vertex (xi clamped to 0 or 1, force along x_s - v) the energy is
+    1/2 k |x_s - v|^2 and its Hessian k I.  On a wall, k n n^T.  Tangential part, the
+    rotation of t and the sliding of xi neglected: eps_t l_s w w^T t t^T (stick) or
+    mu k sign(f_t) w w^T t n^T (slip).  Without the geometric terms Newton converges
+    only linearly once the pores close (many deep contacts on curved boundaries)."""
     NB = boundary_nodes.size
     cnt = 0
     for s_ in range(NB):
@@ -555,7 +566,11 @@ def contact_tangent_coo(boundary_nodes, code, node_a, node_b, rec, l0, eps_n, ep
     q = 0
     nodes = np.empty(3, dtype=np.int64)
     wgt = np.empty(3)
+    w0 = np.zeros(3)
     blk = np.empty((2, 2))
+    tn = np.zeros((2, 2))
+    c1 = 0.0
+    c2 = 0.0
     for s_ in range(NB):
         for k in range(code.shape[1]):
             cd = code[s_, k]
@@ -584,12 +599,34 @@ def contact_tangent_coo(boundary_nodes, code, node_a, node_b, rec, l0, eps_n, ep
             nodes[0] = boundary_nodes[s_]
             wgt[0] = 1.0
             nn = 1
+            geo = False
             if cd >= 0:
-                nodes[1] = node_a[s_, k]
-                nodes[2] = node_b[s_, k]
-                wgt[1] = -(1.0 - r[C_XI])
-                wgt[2] = -r[C_XI]
+                ia = node_a[s_, k]
+                ib = node_b[s_, k]
+                nodes[1] = ia
+                nodes[2] = ib
+                xi = r[C_XI]
+                wgt[1] = -(1.0 - xi)
+                wgt[2] = -xi
                 nn = 3
+                if xi <= 0.0 or xi >= 1.0:  # vertex: k I = k (n n^T + t t^T)
+                    blk[0, 0] += kn * tx * tx
+                    blk[0, 1] += kn * tx * ty
+                    blk[1, 0] += kn * ty * tx
+                    blk[1, 1] += kn * ty * ty
+                else:
+                    geo = True
+                    g = r[C_GAP]
+                    ll = np.sqrt((x[ib, 0] - x[ia, 0]) ** 2 + (x[ib, 1] - x[ia, 1]) ** 2)
+                    c1 = -kn * g / ll          # times (T N0^T + N0 T^T)
+                    c2 = -kn * g * g / (ll * ll)  # times N0 N0^T
+                    w0[0] = 0.0
+                    w0[1] = -1.0
+                    w0[2] = 1.0
+                    tn[0, 0] = tx * nx
+                    tn[0, 1] = tx * ny
+                    tn[1, 0] = ty * nx
+                    tn[1, 1] = ty * ny
             for i in range(3):
                 for j in range(3):
                     for a in range(2):
@@ -597,7 +634,12 @@ def contact_tangent_coo(boundary_nodes, code, node_a, node_b, rec, l0, eps_n, ep
                             if i < nn and j < nn:
                                 rows[q] = 2 * nodes[i] + a
                                 cols[q] = 2 * nodes[j] + b
-                                vals[q] = wgt[i] * wgt[j] * blk[a, b]
+                                v = wgt[i] * wgt[j] * blk[a, b]
+                                if geo:
+                                    v += c1 * (wgt[i] * w0[j] * tn[a, b] + w0[i] * wgt[j] * tn[b, a]) \
+                                        + c2 * w0[i] * w0[j] * (nx * nx if a == 0 and b == 0 else
+                                                                nx * ny if a != b else ny * ny)
+                                vals[q] = v
                             else:
                                 rows[q] = 0
                                 cols[q] = 0

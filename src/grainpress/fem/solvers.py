@@ -627,7 +627,7 @@ class FemSystem:
                                            self.node_elem, self.node_local, self.mat, m.g, ge, gc, self.Qd,
                                            self.S, m.k, ke, kc, self.QH, self.tH, w["Ae"], w["gx"], w["pn"],
                                            w["Jn"])
-            cr, cc, cv = C.contact_tangent_coo(self.mesh.boundary_nodes, t["code"], t["na"], t["nb"], t["rec"],
+            cr, cc, cv = C.contact_tangent_coo(x, self.mesh.boundary_nodes, t["code"], t["na"], t["nb"], t["rec"],
                                                self.l0, self.eps_n, self.eps_t, self.contact.friction,
                                                self.contact.wall_friction)
             K = sp.coo_matrix((np.concatenate([vals, cv]), (np.concatenate([rows, cr]), np.concatenate([cols, cc]))),
