@@ -43,7 +43,8 @@ def square_runs():
 def test_scenarios_and_campaign_parse_with_the_papers_moduli():
     """Both unit cells load; E0 = 2 G0 (1 + nu0) with G0 = 85.5 x 5.607 MPa (the reading in
     the scenario file); the campaign plans the whole grid, 5 x 5 materials x 3 rates x 2
-    lattices = 150 distinct runs, with g1 = k1 = 1 - 1/G_hat and tau_k = tau_g / tau_hat."""
+    lattices = 150 distinct runs, with g1 = k1 = 1 - 1/G_hat and tau_k = tau_g / tau_hat; the
+    random-packing campaign plans its 5 realizations x 3 materials."""
     for name in ("square_lattice", "hexagonal_lattice"):
         sc = load_scenario(SCEN / f"{name}.toml")
         assert sc.geometry.type == name and sc.geometry.diameter == 1e-3 and sc.contact.friction == 0.1
@@ -67,6 +68,17 @@ def test_scenarios_and_campaign_parse_with_the_papers_moduli():
         seen.add((G_hat, tau_hat, s["loading"]["strain_rate"], s["geometry"]["type"]))
     assert seen == {(g, t, r, lat) for g in (1.5, 3.5, 11.5, 31.5, 85.5) for t in (0.0, 0.5, 1.0, 2.0, 10.0)
                     for r in (0.03, 0.3, 1.0) for lat in ("square_lattice", "hexagonal_lattice")}
+    # the random packings of Fig. 1: seeds 0-4 (the realizations whose preparation the document
+    # tabulates) x tau_hat 0, 1, 10 of the G_hat = 85.5 material, loading only
+    runs = plan_runs(load_campaign(SCEN / "random_periodic_campaign.toml"))
+    assert len({r["run_id"] for r in runs}) == 15
+    seen = set()
+    for r in runs:
+        s = r["scenario"]
+        assert s["geometry"]["type"] == "random_periodic" and not s["loading"]["unload"]
+        bulk = s["material"]["bulk_prony"]
+        seen.add((s["run"]["seed"], 0.0 if not bulk else round(0.55 / bulk[0][1], 6)))
+    assert seen == {(k, t) for k in range(5) for t in (0.0, 1.0, 10.0)}
 
 
 def test_initial_porosities():
