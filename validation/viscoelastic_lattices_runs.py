@@ -3,6 +3,9 @@ tables and figures of validation/viscoelastic_lattices.md.
 
     PYTHONPATH=src .venv/bin/python validation/viscoelastic_lattices_runs.py [--quick] [--only NAME ...]
                                                                               [--volumetric FORM]
+    .venv/bin/python validation/viscoelastic_lattices_runs.py --sweep runs/viscoelastic-lattice-grid
+    .venv/bin/python validation/viscoelastic_lattices_runs.py --sweep runs/viscoelastic-random-periodic \
+        --grid runs/viscoelastic-lattice-grid
 
 Each case is the scenario file scenarios/viscoelastic/{square,hexagonal}_lattice.toml (its
 volumetric form, logarithmic, and solver regularization, 1e-3) with the Prony terms, rate
@@ -312,6 +315,220 @@ def _figures(cases: dict, rows: dict):
 HIST = FIG / "viscoelastic_histories.npz"
 
 
+def sweep_case(run_dir: Path) -> dict:
+    """The case dict of :func:`run_case` rebuilt from one ``grainpress sweep`` run directory
+    (its series.csv, scenario.json, metadata.json; p_bar from the snapshots, every
+    ``run.output.snapshot_every`` load steps, interpolated in time).  The loading ends at the
+    largest cell strain (the engine turns at the step that reaches the target); the rows
+    after it are the unloading (stage 1; the engine's last row is stage 2, done)."""
+    import h5py
+
+    sc = json.loads((run_dir / "scenario.json").read_text())
+    md = json.loads((run_dir / "metadata.json").read_text())
+    s = np.genfromtxt(run_dir / "series.csv", delimiter=",", names=True)
+    m = sc["material"]
+    g1, tau_g = m["shear_prony"][0]
+    bulk = m["bulk_prony"]
+    E0, nu0 = float(m["young"]), float(m["poisson"])
+    ts, ps = [], []
+    for f in sorted((run_dir / "snapshots").glob("snap_*.h5")):
+        with h5py.File(f, "r") as h:
+            st = np.column_stack([h["mesh/cell_data/stress"][()], h["mesh/cell_data/stress_zz"][()]])
+            area = ve.element_areas(h["mesh/points"][()], h["mesh/triangles"][()])
+            ts.append(float(h["time"][()]))
+            ps.append(ve.volume_averaged_pressure(st, area))
+    t = np.atleast_1d(s["time"])
+    err = md.get("error")
+    return {"time": t, "strain": np.atleast_1d(s["cell_strain"]), "stress": np.atleast_1d(s["stress"]),
+            "porosity": np.atleast_1d(s["porosity"]), "viscous": np.atleast_1d(s["energy_viscous"]),
+            "stored": np.atleast_1d(s["energy_stored"]), "damping": np.atleast_1d(s["energy_damping"]),
+            "external": np.atleast_1d(s["energy_external"]),
+            "stage": (np.arange(t.size) > np.argmax(s["cell_strain"])).astype(np.float64),  # 1: unloading
+            "p_bar": np.interp(t, ts, ps) if ts else np.full(t.size, np.nan),
+            "lattice": sc["geometry"]["type"].removesuffix("_lattice"), "G_hat": round(1.0 / (1.0 - g1), 6),
+            "tau_hat": 0.0 if not bulk else round(tau_g / bulk[0][1], 6), "rate": sc["loading"]["strain_rate"],
+            "seed": sc["run"]["seed"], "E0": E0, "nu0": nu0, "G0": E0 / (2 * (1 + nu0)), "K0": E0 / (3 * (1 - 2 * nu0)),
+            "i_load": int(np.argmax(s["cell_strain"])), "wall": float(md.get("wall_time_s") or float("nan")),
+            "status": "ok" if md.get("status") == "complete" else f"stopped: {err}",
+            "n_elements": int(json.loads((run_dir / "summary.json").read_text())["n_elements"])
+            if (run_dir / "summary.json").exists() else -1,
+            "regularization": sc["solver"]["regularization"], "volumetric": m["volumetric"]}
+
+
+def sweep_tables(out: Path, name: str, fig_dir: Path = FIG):
+    """Rows of every run of a sweep output directory -> validation/figures/viscoelastic_NAME.json,
+    and the figures of the grid (lattice_grid.toml) or of the random packings
+    (random_periodic_campaign.toml, with the square cells of the grid beside them)."""
+    cases = {}
+    for d in sorted(p for p in out.iterdir() if (p / "scenario.json").exists() and (p / "series.csv").exists()):
+        c = sweep_case(d)
+        cases[d.name] = c
+    rows = {}
+    for k, c in cases.items():
+        try:
+            rows[k] = {"run": k, "seed": c["seed"], **analyse(c)}
+        except Exception as exc:  # noqa: BLE001 - a run too short to fit is reported, not fatal
+            rows[k] = {"run": k, "seed": c["seed"], "lattice": c["lattice"], "G_hat": c["G_hat"],
+                       "tau_hat": c["tau_hat"], "rate": c["rate"], "status": f"{c['status']}; analysis: {exc}",
+                       "wall_s": c["wall"]}
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    (fig_dir / f"viscoelastic_{name}.json").write_text(json.dumps(rows, indent=1, default=float))
+    return cases, rows
+
+
+G_HATS, TAU_HATS, RATES, LATTICES = (1.5, 3.5, 11.5, 31.5, 85.5), (0.0, 0.5, 1.0, 2.0, 10.0), (0.03, 0.3, 1.0), \
+    ("square", "hexagonal")
+
+
+def grid_report(rows: dict, at: float = 0.2) -> str:
+    """Markdown tables of the grid (sigma_bar at ``at``, fit quality, wall time per run) and the
+    counts behind the paper's trends: stiffer with rate, more compliant with tau_hat,
+    hexagonal stiffer than square."""
+    key = {(r["lattice"], r["G_hat"], r["tau_hat"], r["rate"]): r for r in rows.values()}
+
+    def val(lat, g, th, rate, k):
+        r = key.get((lat, g, th, rate))
+        return float("nan") if r is None or k not in r else float(r[k])
+
+    sk = f"sigma_bar_at_{at}"
+    lines = [f"sigma_bar (eq. 5) at Delta_bar = {at}; status other than ok marked *:", "",
+             "| G_hat | tau_hat | " + " | ".join(f"{lat[:3]} {rt:g}" for lat in LATTICES for rt in RATES) + " |",
+             "|---|---|" + "---|" * 6]
+    for g in G_HATS:
+        for th in TAU_HATS:
+            cells = []
+            for lat in LATTICES:
+                for rt in RATES:
+                    r = key.get((lat, g, th, rt))
+                    cells.append("–" if r is None else f"{val(lat, g, th, rt, sk):.4f}" + ("" if r["status"] == "ok" else "*"))
+            lines.append(f"| {g:g} | {th:g} | " + " | ".join(cells) + " |")
+    lines += ["", "Fits (eq. 6 force, eq. 10 porosity) and E_peak, loading branch: R^2 force / R^2 porosity / E_peak; "
+              "wall time [s]:", "",
+              "| G_hat | tau_hat | " + " | ".join(f"{lat[:3]} {rt:g}" for lat in LATTICES for rt in RATES) + " |",
+              "|---|---|" + "---|" * 6]
+    for g in G_HATS:
+        for th in TAU_HATS:
+            cells = []
+            for lat in LATTICES:
+                for rt in RATES:
+                    r = key.get((lat, g, th, rt))
+                    cells.append("–" if r is None or "fit_r2" not in r else
+                                 f"{r['fit_r2']:.3f} / {r['r2_porosity']:.3f} / {r['E_peak']:.2f}; {r['wall_s']:.0f}")
+            lines.append(f"| {g:g} | {th:g} | " + " | ".join(cells) + " |")
+    # trends
+    rate_up = [(val(lat, g, th, RATES[i], sk), val(lat, g, th, RATES[i + 1], sk))
+               for lat in LATTICES for g in G_HATS for th in TAU_HATS for i in range(2)]
+    tau_up = [(val(lat, g, TAU_HATS[i], rt, sk), val(lat, g, TAU_HATS[i + 1], rt, sk))
+              for lat in LATTICES for g in G_HATS for rt in RATES for i in range(4)]
+    hex_sq = [(val("square", g, th, rt, "sigma_bar_at_0.1"), val("hexagonal", g, th, rt, "sigma_bar_at_0.1"))
+              for g in G_HATS for th in TAU_HATS for rt in RATES]
+
+    def count(pairs, up):
+        ok = [(a, b) for a, b in pairs if np.isfinite(a) and np.isfinite(b)]
+        n = sum((b > a) if up else (b < a) for a, b in ok)
+        return f"{n} of {len(ok)}"
+
+    r2 = np.array([r["fit_r2"] for r in rows.values() if "fit_r2" in r and np.isfinite(r["fit_r2"])])
+    r2p = np.array([r["r2_porosity"] for r in rows.values() if "r2_porosity" in r and np.isfinite(r["r2_porosity"])])
+    walls = np.array([r["wall_s"] for r in rows.values() if np.isfinite(r.get("wall_s", np.nan))])
+    bad = [f"{r['lattice']} {r['G_hat']:g}/{r['tau_hat']:g}/{r['rate']:g}: {r['status']}" for r in rows.values()
+           if r["status"] != "ok"]
+    lines += ["", f"runs: {len(rows)}, not ok: {len(bad)}" + (" (" + "; ".join(bad) + ")" if bad else ""),
+              f"stiffer at the next higher rate (sigma_bar at {at}): {count(rate_up, True)} neighbour pairs",
+              f"more compliant at the next larger tau_hat (sigma_bar at {at}): {count(tau_up, False)} neighbour pairs",
+              f"hexagonal stiffer than square (sigma_bar at 0.1): {count(hex_sq, True)} materials x rates",
+              f"R^2 force fit: mean {r2.mean():.4f}, min {r2.min():.4f}; porosity fit: mean {r2p.mean():.4f}, "
+              f"min {r2p.min():.4f}" if r2.size and r2p.size else "no fits",
+              f"wall time: {walls.sum():.0f} s in all, {walls.min():.0f}-{walls.max():.0f} s per run"
+              if walls.size else ""]
+    return "\n".join(lines)
+
+
+def _loading_curve(c):
+    i = c["i_load"]
+    nu = ve.poisson_ratio(c["time"][: i + 1], c["G0"], c["K0"], c["G_hat"], c["G_hat"], TAU_G, c["tau_hat"])
+    return c["strain"][: i + 1], ve.normalized_force(c["stress"][: i + 1], c["E0"], nu), \
+        c["porosity"][: i + 1] / c["porosity"][0]
+
+
+def grid_figure(rows: dict, path: Path, at: float = 0.2):
+    """sigma_bar at ``at`` and E_peak against G_hat: one panel per rate, one colour per
+    tau_hat, square solid, hexagonal dashed."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(2, 3, figsize=(13, 7), sharex=True)
+    for j, rt in enumerate(RATES):
+        for k, th in enumerate(TAU_HATS):
+            for lat, sty in (("square", "o-"), ("hexagonal", "s--")):
+                rs = sorted((r for r in rows.values() if r["lattice"] == lat and r["tau_hat"] == th
+                             and r["rate"] == rt and f"sigma_bar_at_{at}" in r), key=lambda r: r["G_hat"])
+                g = [r["G_hat"] for r in rs]
+                axs[0, j].plot(g, [r[f"sigma_bar_at_{at}"] for r in rs], sty, color=f"C{k}", ms=4,
+                               label=f"tau_hat={th:g}" if lat == "square" else None)
+                axs[1, j].plot(g, [r["E_peak"] for r in rs], sty, color=f"C{k}", ms=4)
+        axs[0, j].set(xscale="log", yscale="log", title=f"{rt:g} 1/s (square o-, hexagonal s--)",
+                      ylabel=f"sigma_bar at Delta = {at}")
+        axs[1, j].set(xscale="log", yscale="log", xlabel="G0/Ginf = K0/Kinf", ylabel="E_peak (max D_visc/W_el)")
+    axs[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def random_figure(rand: dict, grid: dict, path: Path) -> str:
+    """The paper's Fig. 1: mean +/- one sd over the realizations of the normalized force and
+    phi/phi0 per tau_hat, the square cells of the grid (same material, 0.03 1/s) as symbols;
+    returns a markdown table of the same at a few displacements."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(1, 2, figsize=(11, 4.2))
+    lines = ["| tau_hat | realizations | phi0 (mean, range) | Delta_bar | sigma_bar random: mean ± sd | "
+             "sigma_bar square | phi/phi0 random: mean ± sd | phi/phi0 square |", "|---|---|---|---|---|---|---|---|"]
+    for k, th in enumerate(sorted({c["tau_hat"] for c in rand.values()})):
+        cs = [c for c in rand.values() if c["tau_hat"] == th and c["G_hat"] == 85.5]
+        curves = [_loading_curve(c) for c in cs]
+        top = min(x[-1] for x, _, _ in curves)
+        xg = np.linspace(0.0, top, 200)
+        F = np.array([np.interp(xg, x, y) for x, y, _ in curves])
+        P = np.array([np.interp(xg, x, p) for x, _, p in curves])
+        for ax, A in ((axs[0], F), (axs[1], P)):
+            m, sd = A.mean(0), A.std(0, ddof=1) if len(cs) > 1 else np.zeros(xg.size)
+            ax.plot(xg, m, color=f"C{k}", label=f"random, tau_hat={th:g} ({len(cs)})")
+            ax.fill_between(xg, m - sd, m + sd, color=f"C{k}", alpha=0.25, lw=0)
+        sq = [c for c in grid.values() if c["lattice"] == "square" and c["G_hat"] == 85.5 and c["tau_hat"] == th
+              and c["rate"] == 0.03]
+        phi0 = np.array([c["porosity"][0] for c in cs])
+        for c in sq:
+            x, y, p = _loading_curve(c)
+            axs[0].plot(x[::4], y[::4], "o", color=f"C{k}", mfc="none", ms=4)
+            axs[1].plot(x[::4], p[::4], "o", color=f"C{k}", mfc="none", ms=4)
+        for d in (0.05, 0.1, 0.2, 0.3):
+            if d > top:
+                continue
+            fm, fs = np.interp(d, xg, F.mean(0)), np.interp(d, xg, F.std(0, ddof=1)) if len(cs) > 1 else 0.0
+            pm, ps = np.interp(d, xg, P.mean(0)), np.interp(d, xg, P.std(0, ddof=1)) if len(cs) > 1 else 0.0
+            if sq:
+                x, y, p = _loading_curve(sq[0])
+                fq = f"{np.interp(d, x, y):.4f}" if d <= x[-1] else "–"
+                pq = f"{np.interp(d, x, p):.3f}" if d <= x[-1] else "–"
+            else:
+                fq = pq = "–"
+            lines.append(f"| {th:g} | {len(cs)} | {phi0.mean():.3f} ({phi0.min():.3f}–{phi0.max():.3f}) | {d:g} | "
+                         f"{fm:.4f} ± {fs:.4f} | {fq} | {pm:.3f} ± {ps:.3f} | {pq} |")
+    axs[0].set(xlabel="normalized displacement", ylabel="normalized force (eq. 5)",
+               title="Fig. 1(a): random (mean ± sd) and square (o)")
+    axs[1].set(xlabel="normalized displacement", ylabel="phi / phi0", title="Fig. 1(b)")
+    axs[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return "\n".join(lines)
+
+
 def _save(cases: dict, path: Path):
     out = {}
     for name, c in cases.items():
@@ -350,7 +567,30 @@ def main(argv=None):
                     help="override the scenario files' material.volumetric (writes viscoelastic_runs_FORM.json only)")
     ap.add_argument("--figures-only", action="store_true",
                     help="redraw the figures and the table from validation/figures/viscoelastic_histories.npz")
+    ap.add_argument("--sweep", type=Path, metavar="DIR",
+                    help="tables and figures of a `grainpress sweep` output: lattice_grid.toml's "
+                         "(runs/viscoelastic-lattice-grid) or random_periodic_campaign.toml's (then --grid too)")
+    ap.add_argument("--grid", type=Path, metavar="DIR", help="the grid's output, for the square cells beside "
+                    "the random packings")
     args = ap.parse_args(argv)
+    if args.sweep is not None:
+        if not args.sweep.is_dir():
+            ap.error(f"--sweep: {str(args.sweep)!r} is not a directory")
+        if args.grid is None:
+            _, rows = sweep_tables(args.sweep, "grid")
+            grid_figure(rows, FIG / "viscoelastic_grid.png")
+            print(grid_report(rows))
+        else:
+            if not args.grid.is_dir():
+                ap.error(f"--grid: {str(args.grid)!r} is not a directory")
+            rand, rows = sweep_tables(args.sweep, "random")
+            grid = {k: sweep_case(args.grid / k) for k in
+                    (p.name for p in args.grid.iterdir() if (p / "series.csv").exists())}
+            for r in rows.values():
+                print(f"seed {r['seed']} tau_hat {r['tau_hat']:g}: phi0 {r.get('phi0', float('nan')):.3f} "
+                      f"end {r.get('strain_at_load_end', float('nan')):.3f} {r['status']} {r['wall_s']:.0f} s")
+            print(random_figure(rand, grid, FIG / "viscoelastic_random.png"))
+        return
     if args.figures_only:
         cases = _load(HIST)
         rows = {name: analyse(c) for name, c in cases.items()}

@@ -166,3 +166,30 @@ def test_normalized_response_does_not_depend_on_the_modulus_scale():
     sa, sb = a["stress"] / a["E0"], b["stress"] / b["E0"]
     assert np.allclose(sa, sb, rtol=1e-6, atol=1e-9 * sa.max())
     assert np.allclose(a["porosity"], b["porosity"], atol=1e-8)
+
+
+def test_sweep_output_is_tabulated_like_the_script_runs(tmp_path):
+    """A two-run grid (square cell, 200 triangles, G_hat = 85.5, tau_hat = 1, 0.03 and 0.3 1/s,
+    loading to Delta_bar = 0.15 in 1% steps) through ``grainpress sweep``: the tables of the
+    validation script rebuilt from the run directories give the same normalized force and
+    porosity as ``run_case`` with the same settings (the engine and the script take the same
+    load steps: 1e-9 relative, round-off), and the trend count sees the rate stiffening."""
+    from viscoelastic_lattices_runs import grid_report, sweep_tables
+
+    from grainpress.campaign.sweep import campaign_from_dict, sweep
+
+    spec = {"campaign": {"name": "mini-grid", "output": "out", "seed": 1},
+            "base": str(SCEN / "square_lattice.toml"),
+            "parameters": {"geometry.n_triangles": [200], "loading.target_strain": [0.15], "loading.unload": [False]},
+            "points": [{"loading.strain_rate": r, "solver.load_step": 0.01 / r} for r in (0.03, 0.3)]}
+    rows = sweep(campaign_from_dict(spec, root=tmp_path), workers=1)
+    assert all(r["status"] == "complete" for r in rows)
+    _, tab = sweep_tables(tmp_path / "out", "mini", fig_dir=tmp_path)
+    assert (tmp_path / "viscoelastic_mini.json").exists() and len(tab) == 2
+    for r in tab.values():
+        ref = analyse(run_case("square", 85.5, 1.0, r["rate"], n_triangles=200, strain_step=0.01, target_strain=0.15,
+                               unload=False))
+        assert r["status"] == "ok", r["status"]
+        for k in ("sigma_bar_at_0.1", "phi_over_phi0_at_0.1", "phi0", "E_peak"):
+            assert r[k] == pytest.approx(ref[k], rel=1e-9), k
+    assert "stiffer at the next higher rate (sigma_bar at 0.1): 1 of 1" in grid_report(tab, at=0.1)

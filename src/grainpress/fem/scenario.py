@@ -237,7 +237,8 @@ class FemEngine:
         strain = 1.0 - self._height() / self.height0
         if s.periodic and load.target_porosity > 0 and 1.0 - s.packing_fraction() <= load.target_porosity:
             return True
-        return strain >= load.target_strain
+        # round-off tolerance: n load steps of target/n reach the target to ~1e-16, not exactly
+        return strain >= load.target_strain * (1.0 - 1e-9)
 
     def _unloaded(self) -> bool:
         s = self.system
