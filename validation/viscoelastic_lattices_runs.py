@@ -391,30 +391,30 @@ def grid_report(rows: dict, at: float = 0.2) -> str:
         return float("nan") if r is None or k not in r else float(r[k])
 
     sk = f"sigma_bar_at_{at}"
-    lines = [f"sigma_bar (eq. 5) at Delta_bar = {at}; status other than ok marked *:", "",
-             "| G_hat | tau_hat | " + " | ".join(f"{lat[:3]} {rt:g}" for lat in LATTICES for rt in RATES) + " |",
-             "|---|---|" + "---|" * 6]
-    for g in G_HATS:
-        for th in TAU_HATS:
-            cells = []
-            for lat in LATTICES:
-                for rt in RATES:
-                    r = key.get((lat, g, th, rt))
-                    cells.append("–" if r is None else f"{val(lat, g, th, rt, sk):.4f}" + ("" if r["status"] == "ok" else "*"))
-            lines.append(f"| {g:g} | {th:g} | " + " | ".join(cells) + " |")
-    lines += ["", "Fits (eq. 6 force, eq. 10 porosity) and E_peak, loading branch: R^2 force / R^2 porosity / E_peak; "
-              "wall time [s]:", "",
-              "| G_hat | tau_hat | " + " | ".join(f"{lat[:3]} {rt:g}" for lat in LATTICES for rt in RATES) + " |",
-              "|---|---|" + "---|" * 6]
-    for g in G_HATS:
-        for th in TAU_HATS:
-            cells = []
-            for lat in LATTICES:
-                for rt in RATES:
-                    r = key.get((lat, g, th, rt))
-                    cells.append("–" if r is None or "fit_r2" not in r else
-                                 f"{r['fit_r2']:.3f} / {r['r2_porosity']:.3f} / {r['E_peak']:.2f}; {r['wall_s']:.0f}")
-            lines.append(f"| {g:g} | {th:g} | " + " | ".join(cells) + " |")
+
+    def table(title, cell):
+        """One row per material, one column per lattice x rate; cell(row) -> text."""
+        out = ["", title, "", "| G_hat | tau_hat | " + " | ".join(f"{lat[:3]} {rt:g}" for lat in LATTICES
+                                                               for rt in RATES) + " |", "|---|---|" + "---|" * 6]
+        for g in G_HATS:
+            for th in TAU_HATS:
+                cells = []
+                for lat in LATTICES:
+                    for rt in RATES:
+                        r = key.get((lat, g, th, rt))
+                        cells.append("–" if r is None else cell(r))
+                out.append(f"| {g:g} | {th:g} | " + " | ".join(cells) + " |")
+        return out
+
+    lines = table(f"sigma_bar (eq. 5) at Delta_bar = {at}; status other than ok marked *:",
+                  lambda r: f"{r.get(sk, float('nan')):.4f}" + ("" if r["status"] == "ok" else "*"))
+    lines += table("Fits (eq. 6 force, eq. 10 porosity) and E_peak, loading branch: R^2 force / R^2 porosity / "
+                   "E_peak; wall time [s]:",
+                   lambda r: "–" if "fit_r2" not in r else
+                   f"{r['fit_r2']:.3f} / {r['r2_porosity']:.3f} / {r['E_peak']:.2f}; {r['wall_s']:.0f}")
+    lines += table("Porosity recovery on unloading (Fig. 13): elastic fraction; phi at zero cell strain / phi0:",
+                   lambda r: "–" if "recovery_elastic_fraction" not in r else
+                   f"{r['recovery_elastic_fraction']:.2f}; {r['phi_end_over_phi0']:.2f}")
     # trends
     rate_up = [(val(lat, g, th, RATES[i], sk), val(lat, g, th, RATES[i + 1], sk))
                for lat in LATTICES for g in G_HATS for th in TAU_HATS for i in range(2)]
