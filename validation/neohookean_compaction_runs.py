@@ -10,9 +10,9 @@
     python validation/neohookean_compaction_runs.py compare-loading CYCLE_DIR LOADING_DIR
         compares a cycle run's loading phase with a loading run of the same configuration,
         row for row and snapshot for snapshot (exact equality)
-    python validation/neohookean_compaction_runs.py compare-speeds REF_RUN_DIR RUN_DIR [...] [--out PNG]
-        the bottom-wall stress of loading runs of one configuration at other wall speeds
-        against the first, by Phi band from its Phi_J (see :func:`compare_speeds`)
+    python validation/neohookean_compaction_runs.py compare-curves REF_RUN_DIR RUN_DIR [...] [--out PNG]
+        the bottom-wall stress of loading runs of one configuration at another wall speed or
+        mesh against the first, by Phi band from its Phi_J (see :func:`compare_curves`)
     python validation/neohookean_compaction_runs.py unload-from CAMPAIGN LOADING_DIR [LOADING_DIR ...] [--max-steps N]
         starts every unfinished cycle run (loading.unload = true) of the campaign file
         CAMPAIGN from the final checkpoint of the complete loading run under the
@@ -405,9 +405,9 @@ def compare_loading(cycle_dir: str, loading_dir: str) -> dict:
     return out
 
 
-def compare_speeds(dirs: list[str], out: Path) -> dict:
-    """Loading runs of the same configuration at different top-wall speeds (the first is the
-    reference): the bottom-wall stress of each against the reference's, interpolated on Phi
+def compare_curves(dirs: list[str], out: Path) -> dict:
+    """Loading runs of the same configuration that differ in one setting, e.g. the top-wall
+    speed or the mesh (the first is the reference): the bottom-wall stress of each against the reference's, interpolated on Phi
     and smoothed (moving median over 101 records: the curves fluctuate from particle
     impacts below Phi_J), as the mean relative difference over Phi bands from the
     reference's Phi_J, and the figure ``out``."""
@@ -434,12 +434,13 @@ def compare_speeds(dirs: list[str], out: Path) -> dict:
     res = {"reference": dirs[0], "phi_j_reference": pj, "runs": []}
     fig, axs = plt.subplots(1, 2, figsize=(11, 4))
     for d, path in zip(data, dirs):
-        v = float(json.loads((Path(path) / "scenario.json").read_text())["loading"]["wall_velocity"])
+        sc = json.loads((Path(path) / "scenario.json").read_text())
+        v, ntri = float(sc["loading"]["wall_velocity"]), int(sc["geometry"]["n_triangles"])
         p, sm = smooth(d)
-        axs[0].plot(p, sm, label=f"{path.rstrip('/').split('/')[-1][:8]} v = {v:g} m/s")
+        axs[0].plot(p, sm, label=f"{path.rstrip('/').split('/')[-1][:8]} v = {v:g} m/s, {ntri} triangles")
         rel = (np.interp(p0, p, sm) - s0) / np.where(s0 > 0, s0, np.nan)
         axs[1].plot(p0, rel)
-        row = {"run": path, "velocity": v, "phi_j": float((d["jamming"] or {}).get("phi_j", np.nan)),
+        row = {"run": path, "velocity": v, "n_triangles": ntri, "phi_j": float((d["jamming"] or {}).get("phi_j", np.nan)),
                "alpha": float((d["jamming"] or {}).get("alpha", np.nan)),
                "wall_time_s": float(RunDir(Path(path)).metadata().get("wall_time_s") or np.nan)}
         for lo, hi in bands:
@@ -447,7 +448,7 @@ def compare_speeds(dirs: list[str], out: Path) -> dict:
             row[f"{lo:.3f}-{hi:.3f}"] = float(np.mean(rel[sel])) if sel.any() else float("nan")
         res["runs"].append(row)
     axs[0].set(xlabel="Phi", ylabel="<sigma_yy>_{Y=0} / E (moving median)", yscale="log",
-               xlim=(pj - 0.02, 0.95), ylim=(1e-5, None), title=f"speed check (Phi_J ref {pj:.3f})")
+               xlim=(pj - 0.02, 0.95), ylim=(1e-5, None), title=f"Phi_J of the first run {pj:.3f}")
     axs[0].legend(fontsize=7)
     axs[1].set(xlabel="Phi", ylabel="relative difference to the first run", xlim=(pj, 0.95), ylim=(-0.5, 0.5))
     axs[1].axhline(0, color="0.6", lw=0.5)
@@ -474,7 +475,7 @@ def main(argv=None):
     c = sub.add_parser("compare-loading", help="a cycle run's loading phase vs a loading run, bit for bit")
     c.add_argument("cycle_dir")
     c.add_argument("loading_dir")
-    sp_ = sub.add_parser("compare-speeds", help="loading runs of one configuration at several wall speeds")
+    sp_ = sub.add_parser("compare-curves", help="loading runs of one configuration (other speed, mesh, ...)")
     sp_.add_argument("run_dirs", nargs="+", help="the reference run first")
     sp_.add_argument("--out", default=str(ROOT / "validation" / "figures" / "neohookean" / "np_400_speeds.png"))
     a = ap.parse_args(argv)
@@ -488,8 +489,8 @@ def main(argv=None):
                             "--workers", "1", "-q"], check=True, env=env, cwd=ROOT)
         tables([str(ROOT / "runs" / "neohookean-small"), str(ROOT / "runs" / "neohookean-small-cycles")],
                ROOT / "validation" / "figures" / "neohookean", "small")
-    elif a.cmd == "compare-speeds":
-        compare_speeds(a.run_dirs, Path(a.out))
+    elif a.cmd == "compare-curves":
+        compare_curves(a.run_dirs, Path(a.out))
     elif a.cmd == "compare-loading":
         compare_loading(a.cycle_dir, a.loading_dir)
     elif a.cmd == "unload-from":

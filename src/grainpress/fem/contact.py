@@ -566,9 +566,10 @@ def contact_tangent_coo(x, boundary_nodes, code, node_a, node_b, rec, l0, eps_n,
     q = 0
     nodes = np.empty(3, dtype=np.int64)
     wgt = np.empty(3)
-    w0 = np.zeros(3)
+    w0 = np.array([0.0, -1.0, 1.0])  # N0 = w0 n
     blk = np.empty((2, 2))
-    tn = np.zeros((2, 2))
+    tn = np.zeros((2, 2))  # t n^T
+    nn2 = np.zeros((2, 2))  # n n^T
     c1 = 0.0
     c2 = 0.0
     for s_ in range(NB):
@@ -620,13 +621,14 @@ def contact_tangent_coo(x, boundary_nodes, code, node_a, node_b, rec, l0, eps_n,
                     ll = np.sqrt((x[ib, 0] - x[ia, 0]) ** 2 + (x[ib, 1] - x[ia, 1]) ** 2)
                     c1 = -kn * g / ll          # times (T N0^T + N0 T^T)
                     c2 = -kn * g * g / (ll * ll)  # times N0 N0^T
-                    w0[0] = 0.0
-                    w0[1] = -1.0
-                    w0[2] = 1.0
                     tn[0, 0] = tx * nx
                     tn[0, 1] = tx * ny
                     tn[1, 0] = ty * nx
                     tn[1, 1] = ty * ny
+                    nn2[0, 0] = nx * nx
+                    nn2[0, 1] = nx * ny
+                    nn2[1, 0] = nx * ny
+                    nn2[1, 1] = ny * ny
             for i in range(3):
                 for j in range(3):
                     for a in range(2):
@@ -637,8 +639,7 @@ def contact_tangent_coo(x, boundary_nodes, code, node_a, node_b, rec, l0, eps_n,
                                 v = wgt[i] * wgt[j] * blk[a, b]
                                 if geo:
                                     v += c1 * (wgt[i] * w0[j] * tn[a, b] + w0[i] * wgt[j] * tn[b, a]) \
-                                        + c2 * w0[i] * w0[j] * (nx * nx if a == 0 and b == 0 else
-                                                                nx * ny if a != b else ny * ny)
+                                        + c2 * w0[i] * w0[j] * nn2[a, b]
                                 vals[q] = v
                             else:
                                 rows[q] = 0
