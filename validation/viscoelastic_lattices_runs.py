@@ -441,7 +441,42 @@ def grid_report(rows: dict, at: float = 0.2) -> str:
               f"min {r2p.min():.4f}" if r2.size and r2p.size else "no fits",
               f"wall time: {walls.sum():.0f} s in all, {walls.min():.0f}-{walls.max():.0f} s per run"
               if walls.size else ""]
+    lines += ["", "Statements of the paper (section 3.1, 4, Fig. 8), square cell unless said:"] + paper_checks(key)
     return "\n".join(lines)
+
+
+def paper_checks(key: dict) -> list[str]:
+    """The grid's evidence for the paper's per-material statements: where eq. (6) finds a
+    threshold at 0.3 1/s, E at 1 1/s, alpha and n of eq. (10) across G_hat (tau_hat = 1:
+    independent; < 1: growing; > 1: falling), beta1 at G_hat = 1.5, Delta_th against tau_hat."""
+    def get(lat, g, th, rt, k):
+        r = key.get((lat, g, th, rt))
+        return float("nan") if r is None or k not in r else float(r[k])
+
+    out = []
+    th03 = [f"{lat[:3]} {g:g}/{th:g}" for lat in LATTICES for g in G_HATS for th in TAU_HATS
+            if np.isfinite(get(lat, g, th, 0.3, "fit_threshold"))]
+    out.append(f"- eq. (6) threshold at 0.3 1/s (paper: only tau_hat = 10, G_hat >= 31.5): {', '.join(th03) or 'none'}")
+    e1 = {th: [get(lat, g, th, 1.0, "E_peak") for lat in LATTICES for g in G_HATS] for th in TAU_HATS}
+    out.append("- E_peak at 1 1/s (paper: << 1 except tau_hat = 10), largest per tau_hat: "
+               + ", ".join(f"{th:g}: {np.nanmax(v):.2f}" for th, v in e1.items() if np.isfinite(v).any()))
+    for th in TAU_HATS:
+        a = [get("square", g, th, rt, "alpha") for g in G_HATS for rt in RATES]
+        n = [get("square", g, th, rt, "n") for g in G_HATS for rt in RATES]
+        a03 = [get("square", g, th, 0.03, "alpha") for g in G_HATS]
+        if np.isfinite(a).any():
+            out.append(f"- tau_hat = {th:g}: alpha {np.nanmin(a):.3f}-{np.nanmax(a):.3f}, n {np.nanmin(n):.2f}-"
+                       f"{np.nanmax(n):.2f} over G_hat and rates; alpha at 0.03 1/s for G_hat = "
+                       + ", ".join(f"{g:g}" for g in G_HATS) + ": " + ", ".join(f"{x:.3f}" for x in a03))
+    b1 = [get(lat, 1.5, th, rt, "fit_beta1") for lat in ("square",) for th in TAU_HATS for rt in RATES]
+    if np.isfinite(b1).any():
+        out.append(f"- beta1 at G_hat = 1.5 (paper: 1.75-2.4 for G_hat <~ 3): {np.nanmin(b1):.2f}-{np.nanmax(b1):.2f}")
+    for g in G_HATS:
+        d = [get("square", g, th, 0.03, "fit_threshold") for th in TAU_HATS]
+        if np.isfinite(d).any():
+            out.append(f"- Delta_th at 0.03 1/s, G_hat = {g:g}, tau_hat = 0 ... 10 (paper: falls with tau_hat > 0): "
+                       + ", ".join("–" if not np.isfinite(x) else f"{x:.2f}" for x in d))
+    return out
 
 
 def _loading_curve(c):
