@@ -406,8 +406,13 @@ def grid_report(rows: dict, at: float = 0.2) -> str:
                 out.append(f"| {g:g} | {th:g} | " + " | ".join(cells) + " |")
         return out
 
-    lines = table(f"sigma_bar (eq. 5) at Delta_bar = {at}; status other than ok marked *:",
-                  lambda r: f"{r.get(sk, float('nan')):.4f}" + ("" if r["status"] == "ok" else "*"))
+    def sigma(r):
+        v = r.get(sk, float("nan"))
+        txt = f"{v:.4f}" if np.isfinite(v) else f"– ({r.get('strain_at_load_end', float('nan')):.2f})"
+        return txt + ("" if r["status"] == "ok" else "*")
+
+    lines = table(f"sigma_bar (eq. 5) at Delta_bar = {at} (–: loading ended first, at the Delta_bar given); "
+                  "status other than ok marked *:", sigma)
     lines += table("Fits (eq. 6 force, eq. 10 porosity) and E_peak, loading branch: R^2 force / R^2 porosity / "
                    "E_peak; wall time [s]:",
                    lambda r: "–" if "fit_r2" not in r else
