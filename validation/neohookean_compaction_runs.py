@@ -407,13 +407,14 @@ def compare_loading(cycle_dir: str, loading_dir: str) -> dict:
 
 def compare_curves(dirs: list[str], out: Path) -> dict:
     """Loading runs of the same configuration that differ in one setting, e.g. the top-wall
-    speed or the mesh (the first is the reference): the bottom-wall stress of each against the reference's, interpolated on Phi
-    and smoothed (moving median over 101 records: the curves fluctuate from particle
-    impacts below Phi_J), as the mean relative difference over Phi bands from the
-    reference's Phi_J, and the figure ``out``."""
+    speed or the mesh (the first is the reference): the bottom-wall stress of each against
+    the reference's, interpolated on Phi and smoothed (moving median over 101 records: the
+    curves fluctuate from particle impacts below Phi_J), as the mean relative difference
+    over Phi bands from the reference's Phi_J, and the figure ``out``."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from scipy.ndimage import median_filter
 
     data = [load_compaction_run(Path(d)) for d in dirs]
     ref = data[0]
@@ -424,10 +425,7 @@ def compare_curves(dirs: list[str], out: Path) -> dict:
         load = np.asarray(ser["stage"]) < 0.5
         phi, sb = np.asarray(ser["phi"])[load], np.asarray(ser["s_bottom"])[load]
         o = np.argsort(phi, kind="stable")
-        phi, sb = phi[o], sb[o]
-        from scipy.ndimage import median_filter
-
-        return phi, median_filter(sb, size=101, mode="nearest")
+        return phi[o], median_filter(sb[o], size=101, mode="nearest")
 
     p0, s0 = smooth(ref)
     bands = [(pj, pj + 0.01), (pj + 0.01, pj + 0.03), (pj + 0.03, 0.90), (0.90, 0.95)]
