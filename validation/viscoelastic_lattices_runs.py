@@ -356,13 +356,10 @@ def sweep_case(run_dir: Path) -> dict:
 
 
 def sweep_tables(out: Path, name: str, fig_dir: Path = FIG):
-    """Rows of every run of a sweep output directory -> validation/figures/viscoelastic_NAME.json,
-    and the figures of the grid (lattice_grid.toml) or of the random packings
-    (random_periodic_campaign.toml, with the square cells of the grid beside them)."""
-    cases = {}
-    for d in sorted(p for p in out.iterdir() if (p / "scenario.json").exists() and (p / "series.csv").exists()):
-        c = sweep_case(d)
-        cases[d.name] = c
+    """The cases (:func:`sweep_case`) and analysed rows (:func:`analyse`) of every run of a
+    sweep output directory; the rows are written to ``fig_dir/viscoelastic_NAME.json``."""
+    cases = {d.name: sweep_case(d) for d in sorted(out.iterdir())
+             if (d / "scenario.json").exists() and (d / "series.csv").exists()}
     rows = {}
     for k, c in cases.items():
         try:
