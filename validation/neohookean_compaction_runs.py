@@ -279,10 +279,10 @@ def graft_cycle(loading_dir: Path, run_dir: Path, scenario: dict) -> Path:
 
     Why it is the cycle run, step for step: both runs are the same scenario up to the
     step N at which the packing fraction first reaches the target, where
-    ``FemEngine._update_stage`` sets stage 2 (loading run) or stage 1 and reverses the
-    top wall's velocity (cycle run) -- nothing else differs, and the loading run's final
-    checkpoint holds the state after step N.  So the graft takes that checkpoint, sets
-    stage 1 and reverses the top wall (the same statement as the engine); keeps the
+    ``FemEngine._update_stage`` sets stage 2 (loading run) or calls
+    ``FemEngine.start_unloading`` (cycle run) -- nothing else differs, and the loading
+    run's final checkpoint holds the state after step N.  So the graft loads that
+    checkpoint into the cycle scenario's engine and calls ``start_unloading``; keeps the
     loading series rows before N (and the row of N, relabelled stage 1, if N is a record
     step, as the cycle run labels it); links the loading snapshots of the steps <= N that
     the cycle run's snapshot interval takes (it must be a multiple of the loading run's);
@@ -321,9 +321,10 @@ def graft_cycle(loading_dir: Path, run_dir: Path, scenario: dict) -> Path:
         raise SystemExit(f"{loading_dir}: ended at loading.max_time")
     if np.any(ser["packing_fraction"][:-1] >= target):
         raise SystemExit(f"{loading_dir}: reached {target} before its last step")
-    engine["stage"] = 1
-    engine["wall_velocity"] = np.array(engine["wall_velocity"], dtype=np.float64, copy=True)
-    engine["wall_velocity"][1] = -engine["wall_velocity"][1]
+    cycle = scenario_from_dict(scenario).build()  # the engine's own turn, on the loaded state
+    cycle.set_state(engine)
+    cycle.start_unloading()
+    engine = cycle.get_state()
     keep = ser["step"] < n
     if n % re_ == 0:
         keep = keep | (ser["step"] == n)

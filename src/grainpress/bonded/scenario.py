@@ -5,8 +5,9 @@ Set-up: the specimen of :mod:`grainpress.bonded.specimen` (micro-particles with
 macro-voids) in a frictionless stiff cylinder with two platens (Table I walls:
 ``k_n^w = 4e8``, ``k_s^w = 2e8`` N/m, ``mu^w = 0``), particles with Table I stiffness
 (``k_n^p = 4e6``, ``k_s^p = 2e6`` N/m, ``mu^p = 0.5``, ``rho = 2650`` kg/m3), every pair
-within ``bonds.gap`` bonded, or with ``bonds.coordination = c`` the N c / 2 closest pairs (parallel bond of radius ``lambda min(r_a, r_b)``, SPB =
-brittle parallel bond + contact bond, DPB = damage parallel bond; :mod:`grainpress.dem.bonds`).
+within ``bonds.gap`` bonded, or with ``bonds.coordination = c`` the N c / 2 closest pairs
+(parallel bond of radius ``lambda min(r_a, r_b)``, SPB = brittle parallel bond + contact
+bond, DPB = damage parallel bond; :mod:`grainpress.dem.bonds`).
 Loading: the top platen, first brought to the top of the highest micro-particle (which
 defines ``H0``), moves down at ``strain_rate x H0`` (reached along a half-cosine ramp over the nominal
 strain ``loading.ramp_strain`` when it is set, :class:`PlatenRamp`), the bottom platen and the

@@ -253,15 +253,21 @@ class FemEngine:
             return
         if self.stage == 0 and self._loaded():
             if self.scenario.loading.unload:
-                self.stage = 1
-                if s.periodic:
-                    s.start_unloading()
-                else:
-                    s.walls.velocity[1] = -s.walls.velocity[1]
+                self.start_unloading()
             else:
                 self.stage = 2
         elif self.stage == 1 and self._unloaded():
             self.stage = 2
+
+    def start_unloading(self) -> None:
+        """Stage 1 from the next step on: the cell strain rate (periodic) or the loading
+        wall's velocity (wall 1) reversed."""
+        s = self.system
+        self.stage = 1
+        if s.periodic:
+            s.start_unloading()
+        else:
+            s.walls.velocity[1] = -s.walls.velocity[1]
 
     @property
     def step(self) -> int:
