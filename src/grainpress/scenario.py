@@ -29,13 +29,20 @@ from __future__ import annotations
 
 import importlib
 import json
+import math
+import re
 import tomllib
+import types
+import typing
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+import annotated_types
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, GetCoreSchemaHandler, ValidationError, ValidationInfo
+from pydantic_core import PydanticCustomError, core_schema
 
 from .errors import ScenarioError
+from .paths import control_character, name_problem, written_path_problem
 
 #: kind name -> "module:ClassName" of its scenario model.  Engines add themselves here.
 KINDS: dict[str, str] = {}
@@ -46,10 +53,95 @@ KINDS["lab"] = "grainpress.protocols.scenario:LabScenario"
 KINDS["bonded"] = "grainpress.bonded.scenario:BondedScenario"
 
 
-class Model(BaseModel):
-    """Base of every scenario table: strict keys, validated on assignment too."""
+#: validation context key: the data comes from a scenario or campaign *file*, whose
+#: written paths must be relative and without ``..`` (see :mod:`grainpress.paths`)
+CONFINE_PATHS = "grainpress_confine_paths"
+_TIGHT = "grainpress_tight"
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
+
+def _integral(value: Any) -> Any:
+    """An integral float (``4e7`` in TOML is a float) as the int it names; others as they are."""
+    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+        return int(value)
+    return value
+
+
+def _no_control_characters(value: str) -> str:
+    bad = control_character(value)
+    if bad is not None:
+        raise PydanticCustomError("control_character", "must not contain control characters (found {char} at "
+                                  "position {pos})", {"char": repr(bad[1]), "pos": bad[0]})
+    return value
+
+
+_PLAIN_KEYS = {"metadata", "serialization", "default", "default_factory", "ref", "schema_ref", "cls", "function",
+               "config", "expected", "custom_error_type", "custom_error_message", "custom_error_context"}
+
+
+def _tighten(node: Any) -> Any:
+    """The core schema with booleans and numbers kept apart and strings free of control
+    characters: ``float`` strict (an int is still a float, a bool or a string is not),
+    ``bool`` strict (no 0/1, no "true"), ``int`` strict after turning an integral float
+    into its int (``4e7`` is 40000000, ``2.5``, ``true`` and ``"3"`` are refused), every
+    ``str`` checked by :func:`_no_control_characters`.  NaN and infinity are refused by
+    ``allow_inf_nan=False`` in :class:`Model`'s config."""
+    if isinstance(node, list):
+        return [_tighten(x) for x in node]
+    if not isinstance(node, dict):
+        return node
+    meta = node.get("metadata")
+    if isinstance(meta, dict) and meta.get(_TIGHT):
+        return node
+    out = {k: (v if k in _PLAIN_KEYS else _tighten(v)) for k, v in node.items()}
+    kind = out.get("type")
+    if kind in ("float", "bool"):
+        out["strict"] = True
+    elif kind == "int":
+        inner = {**out, "strict": True, "metadata": {**(meta or {}), _TIGHT: True}}
+        return core_schema.no_info_before_validator_function(_integral, inner, metadata={_TIGHT: True})
+    elif kind == "str":
+        inner = {**out, "metadata": {**(meta or {}), _TIGHT: True}}
+        return core_schema.no_info_after_validator_function(_no_control_characters, inner, metadata={_TIGHT: True})
+    return out
+
+
+class Model(BaseModel):
+    """Base of every scenario table: strict keys, validated on assignment too.
+
+    Centrally, for every field of every table (vectors and lists included): NaN and
+    infinity are refused, booleans are not numbers and numbers are not booleans, an int
+    field takes an integral number only, strings carry no control characters (see
+    :func:`_tighten`).
+    """
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False, allow_inf_nan=False)
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> core_schema.CoreSchema:
+        return _tighten(handler(source))
+
+
+def _check_name(value: str) -> str:
+    problem = name_problem(value)
+    if problem is not None:
+        raise PydanticCustomError("name", problem)
+    return value
+
+
+def _check_written_path(value: str, info: ValidationInfo) -> str:
+    if info.context and info.context.get(CONFINE_PATHS):
+        problem = written_path_problem(value)
+        if problem is not None:
+            raise PydanticCustomError("written_path", problem)
+    return value
+
+
+#: a name that becomes a directory or file name: no separators, no '..', no control characters
+Name = Annotated[str, Field(min_length=1, max_length=200), AfterValidator(_check_name)]
+#: a path the run writes: in files relative and without '..' (under the run directory or --write-root)
+OutputPath = Annotated[str, Field(min_length=1, max_length=4096), AfterValidator(_check_written_path)]
+#: a path the run reads (anywhere readable; checked for existence and format before use)
+InputPath = Annotated[str, Field(min_length=1, max_length=4096)]
 
 
 class OutputSettings(Model):
@@ -66,7 +158,8 @@ class OutputSettings(Model):
 class RunSettings(Model):
     """The ``[run]`` table shared by every engine."""
 
-    name: str = Field("run", min_length=1, max_length=200, description="a name for the run (used in reports)")
+    name: Name = Field("run", description="a name for the run (used in reports, and as the run directory runs/<name>): "
+                                          "no path separators, '..' or control characters")
     seed: int = Field(0, ge=0, le=2**63 - 1, description="seed of numpy.random.default_rng for everything random in the run")
     threads: int = Field(0, ge=0, le=1024, description="numba threads; 0 = all cores")
     output: OutputSettings = Field(default_factory=OutputSettings)
@@ -82,19 +175,216 @@ def _format_location(loc: tuple[Any, ...]) -> str:
     return "".join(parts) or "(top level)"
 
 
-def format_validation_error(err: ValidationError, source: str = "scenario") -> str:
-    """One line per problem: ``field.path: what is wrong (got VALUE)``."""
+_UNION_TAG = re.compile(r"^(constrained-|function-|nullable|literal\[|list\[|tuple\[|dict\[|tagged-union|json-or-python)|[\[\]']")
+
+
+def _strip(ann: Any) -> tuple[Any, list[Any]]:
+    """``(annotation without Annotated, its metadata)``."""
+    meta: list[Any] = []
+    while typing.get_origin(ann) is Annotated:
+        args = typing.get_args(ann)
+        ann, meta = args[0], meta + list(args[1:])
+    return ann, meta
+
+
+def _is_model(ann: Any) -> bool:
+    return isinstance(ann, type) and issubclass(ann, BaseModel)
+
+
+def _union_members(ann: Any) -> list[Any] | None:
+    if typing.get_origin(ann) in (Union, types.UnionType):
+        return [a for a in typing.get_args(ann) if a is not type(None)]
+    return None
+
+
+def _pick_member(members: list[Any], tag: Any) -> Any:
+    """The member of a union that the location item ``tag`` names (a discriminator value,
+    a model name, or pydantic's tag of a member: 'constrained-float', "literal['a']")."""
+    for m in members:
+        base, _ = _strip(m)
+        if _is_model(base):
+            if base.__name__ == tag:
+                return m
+            f = base.model_fields.get("type")
+            if f is not None and typing.get_origin(f.annotation) is Literal and tag in typing.get_args(f.annotation):
+                return m
+    text = str(tag)
+    for m in members:
+        base, _ = _strip(m)
+        name = getattr(base, "__name__", "") or str(typing.get_origin(base) or "")
+        origin = typing.get_origin(base)
+        if (text.endswith("float") and base is float) or (text.endswith("int") and base is int) \
+                or (text == "str" and base is str) or (text.startswith("literal[") and origin is Literal) \
+                or (text.startswith("list[") and origin is list) or (text.startswith("dict[") and origin is dict) \
+                or (text.startswith("tuple[") and origin is tuple) or text == name:
+            return m
+    return None
+
+
+def _locate(cls: type[BaseModel], loc: tuple[Any, ...]) -> tuple[str | None, Any, Any, list[Any], bool]:
+    """Follow a validation error's location through the model classes:
+    ``(field name, FieldInfo, remaining annotation, its metadata, inside a container)``,
+    or ``(None, ...)`` when the location is a table (a cross-field check) or unknown."""
+    ann: Any = cls
+    name, field, meta, inside = None, None, [], False
+    i = 0
+    while i < len(loc):
+        item = loc[i]
+        ann, more = _strip(ann)
+        meta = meta + more
+        if _is_model(ann):
+            if isinstance(item, str) and item in ann.model_fields:
+                field = ann.model_fields[item]
+                name, ann, meta, inside = item, field.annotation, list(field.metadata), False
+                i += 1
+                continue
+            return None, None, None, [], False
+        members = _union_members(ann)
+        if members is not None:
+            if len(members) == 1:
+                ann = members[0]
+                continue
+            chosen = _pick_member(members, item)
+            if chosen is None:
+                return name, field, None, meta, inside
+            ann = chosen
+            i += 1
+            continue
+        origin = typing.get_origin(ann)
+        args = typing.get_args(ann)
+        if isinstance(item, str) and _UNION_TAG.search(item):
+            i += 1  # a pydantic tag of a schema wrapper
+            continue
+        if origin in (list, tuple) and isinstance(item, int):
+            if origin is tuple and args and args[-1] is not Ellipsis and item < len(args):
+                ann = args[item]
+            else:
+                ann = args[0] if args else Any
+            meta, inside = [], True
+            i += 1
+            continue
+        if origin is dict and args:
+            ann, meta, inside = args[1], [], True
+            i += 1
+            continue
+        return name, field, None, meta, inside
+    ann, more = _strip(ann)
+    return name, field, ann, meta + more, inside
+
+
+def _bounds(meta: list[Any]) -> list[tuple[str, Any]]:
+    out: list[tuple[str, Any]] = []
+    for m in meta:
+        if hasattr(m, "metadata") and isinstance(getattr(m, "metadata"), list):  # a FieldInfo inside Annotated
+            out += _bounds(m.metadata)
+            continue
+        for attr, op in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):
+            value = getattr(m, attr, None)
+            if isinstance(m, (annotated_types.Gt, annotated_types.Ge, annotated_types.Lt, annotated_types.Le,
+                              annotated_types.Interval)) and value is not None:
+                out.append((op, value))
+    return out
+
+
+def _number(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def _kind_words(ann: Any) -> str | None:
+    members = _union_members(ann)
+    if members is not None:
+        words = [w for w in (_kind_words(_strip(m)[0]) for m in members) if w]
+        return " or ".join(dict.fromkeys(words)) or None
+    if ann is float:
+        return "a finite number"
+    if ann is int:
+        return "an integer"
+    if ann is bool:
+        return "true or false"
+    if ann is str:
+        return "text"
+    origin, args = typing.get_origin(ann), typing.get_args(ann)
+    if origin is tuple and args and args[-1] is not Ellipsis:
+        inner = {_strip(a)[0] for a in args}
+        if inner <= {float, int}:
+            return f"a list of {len(args)} finite numbers"
+        if inner == {bool}:
+            return f"a list of {len(args)} booleans (true/false)"
+        return f"a list of {len(args)} values"
+    if origin is list:
+        return "a list"
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in args)
+    return None
+
+
+def _shorten(text: str, limit: int = 110) -> str:
+    if len(text) <= limit:
+        return text
+    cut = text[:limit].rsplit(" ", 1)[0]
+    units = re.findall(r"\[[^\[\]()]{1,24}\]", text)
+    unit = units[0] if units else ""
+    return cut + " ..." + (f" {unit}" if unit and unit not in cut else "")
+
+
+def field_hint(cls: type[BaseModel] | None, loc: tuple[Any, ...]) -> str:
+    """``allowed: ...; description [unit]`` of the field at ``loc`` of model ``cls`` (empty
+    when the location is not a field)."""
+    if cls is None:
+        return ""
+    try:
+        name, field, ann, meta, inside = _locate(cls, loc)
+    except Exception:  # a location the walker does not know: no hint rather than no message
+        return ""
+    if field is None:
+        return ""
+    parts = []
+    kind = _kind_words(ann) if ann is not None else None
+    bounds = _bounds(meta)
+    if bounds:
+        who = "each value" if inside else name
+        lo = [b for b in bounds if b[0] in (">", ">=")]
+        hi = [b for b in bounds if b[0] in ("<", "<=")]
+        if lo and hi:
+            rng = f"{_number(lo[0][1])} {lo[0][0].replace('>', '<')} {who} {hi[0][0]} {_number(hi[0][1])}"
+        else:
+            rng = " and ".join(f"{who} {op} {_number(v)}" for op, v in bounds)
+        parts.append(f"{kind}, {rng}" if kind else rng)
+    elif kind:
+        parts.append(kind)
+    text = "allowed: " + ", ".join(parts) if parts else ""
+    if field.description:
+        text += ("; " if text else "") + _shorten(field.description)
+    return text
+
+
+def format_validation_error(err: ValidationError, source: str = "scenario", cls: type[BaseModel] | None = None) -> str:
+    """One line per problem: ``field.path: what is wrong (got VALUE); allowed: range,
+    description [unit]`` (the hint when ``cls``, the validated model, is given)."""
     lines = [f"{source}: {err.error_count()} invalid field(s)"]
+    merged: dict[str, list[str]] = {}
+    hints: dict[str, str] = {}
     for e in err.errors(include_url=False):
-        where = _format_location(tuple(x for x in e["loc"] if not (isinstance(x, str) and x.startswith("function-"))))
+        loc = tuple(x for x in e["loc"] if not (isinstance(x, str) and x.startswith("function-")))
+        shown_loc = tuple(x for x in loc if not (isinstance(x, str) and _UNION_TAG.search(x) and x not in ("",)))
+        where = _format_location(shown_loc)
         msg = e["msg"]
+        if msg.startswith("Value error, "):
+            msg = msg[len("Value error, "):]
         if e["type"] == "extra_forbidden":
             msg = "unknown key (check the spelling; allowed keys are the fields of this table)"
         got = e.get("input")
         shown = "" if e["type"] in ("missing", "extra_forbidden") or isinstance(got, dict) else f" (got {got!r})"
         if len(shown) > 120:
             shown = shown[:117] + "...)"
-        lines.append(f"  {where}: {msg}{shown}")
+        merged.setdefault(where, []).append(f"{msg}{shown}")
+        if where not in hints and e["type"] != "extra_forbidden":
+            hints[where] = field_hint(cls, loc)
+    for where, msgs in merged.items():
+        hint = hints.get(where, "")
+        lines.append(f"  {where}: {'; or: '.join(dict.fromkeys(msgs))}" + (f"; {hint}" if hint else ""))
     return "\n".join(lines)
 
 
@@ -106,8 +396,13 @@ def model_class(kind: str) -> type[Model]:
     return getattr(importlib.import_module(module), cls)
 
 
-def scenario_from_dict(data: dict[str, Any], source: str = "scenario") -> Model:
-    """Validate a nested dict (as parsed from TOML) into the scenario model of its kind."""
+def scenario_from_dict(data: dict[str, Any], source: str = "scenario", *, confine_paths: bool = False) -> Model:
+    """Validate a nested dict (as parsed from TOML) into the scenario model of its kind.
+
+    ``confine_paths``: the dict comes from a file (a scenario or a campaign), whose
+    written paths must be relative and free of ``..`` (:mod:`grainpress.paths`); from
+    Python a written path may be absolute.
+    """
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: a scenario is a table of keys, got {type(data).__name__}")
     kind = data.get("kind")
@@ -117,9 +412,9 @@ def scenario_from_dict(data: dict[str, Any], source: str = "scenario") -> Model:
         raise ScenarioError(f"{source}: kind: must be a string, one of {', '.join(sorted(KINDS))} (got {kind!r})")
     cls = model_class(kind)
     try:
-        return cls.model_validate(data)
+        return cls.model_validate(data, context={CONFINE_PATHS: bool(confine_paths)})
     except ValidationError as err:
-        raise ScenarioError(format_validation_error(err, source)) from None
+        raise ScenarioError(format_validation_error(err, source, cls)) from None
 
 
 def load_scenario(path: str | Path) -> Model:
@@ -135,13 +430,39 @@ def load_scenario(path: str | Path) -> Model:
 
 
 def parse_scenario(text: str, source: str = "scenario") -> Model:
-    """Validate TOML text; syntax errors name the line and column."""
+    """Validate TOML text (a file: written paths confined); syntax errors name the line and column."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         where = f", after line {len(text.splitlines())}" if "end of document" in str(exc) else ""
         raise ScenarioError(f"{source}: TOML syntax error: {exc}{where}") from None
-    return scenario_from_dict(data, source)
+    return scenario_from_dict(data, source, confine_paths=True)
+
+
+def preflight(scenario: Model) -> Model:
+    """The checks of a valid scenario that look at the machine and the file system: read
+    files exist and have the right format, the run fits in the memory available, it ends
+    in at most :data:`grainpress.limits.MAX_STEPS` steps, written paths stay under the
+    active write root.  Nothing is allocated or run; ScenarioError naming the field.
+    Every engine's ``build()`` calls it first; a model without checks passes."""
+    check = getattr(scenario, "preflight", None)
+    if callable(check):
+        check()
+    return scenario
+
+
+def check_scenario(source: str | Path | dict[str, Any] | Model, *, text: bool = False) -> Model:
+    """The validation entry point: a scenario (TOML path, TOML text with ``text=True``, a
+    dict or a model) validated and preflighted, without building or running anything."""
+    if isinstance(source, Model):
+        model = source
+    elif isinstance(source, dict):
+        model = scenario_from_dict(source)
+    elif text:
+        model = parse_scenario(str(source))
+    else:
+        model = load_scenario(source)
+    return preflight(model)
 
 
 def normalized(scenario: Model) -> dict[str, Any]:
