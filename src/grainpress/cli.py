@@ -3,8 +3,8 @@
 ::
 
     grainpress run [FILE] [-o RUN_DIR] [--force]      run a scenario (default: the embedded one)
-    grainpress resume RUN_DIR                        continue from the newest checkpoint
-    grainpress sweep CAMPAIGN.toml [--scheduler ADDRESS] [--workers N]
+    grainpress resume RUN_DIR [--restart]            continue from the newest checkpoint
+    grainpress sweep CAMPAIGN.toml [--scheduler ADDRESS] [--workers N] [-o DIR]
     grainpress report RUN_DIR                        (re)write report.md and its figures
     grainpress export RUN_DIR --format vtk|csv|xyzr|lammps [-o DIR]
     grainpress check [CASE ...]                      few-second regression set vs stored values
@@ -13,6 +13,9 @@ Exit status: 0 done; 2 a user error (one message on stderr, no traceback); 3 sto
 ``--max-steps`` / ``--max-wall-seconds`` (checkpoint written, ``resume`` continues);
 130 / 143 stopped by SIGINT / SIGTERM (checkpoint written); 1 some sweep runs or check
 cases failed.
+
+Warnings and notes go through the ``grainpress`` logger (:mod:`grainpress.log`) to
+stderr, above the progress bar; ``-q`` keeps the warnings and drops the rest.
 """
 
 from __future__ import annotations
@@ -90,7 +93,7 @@ def cmd_resume(args) -> int:
     name = (rd.metadata().get("name") if rd.is_run() else None) or rd.path.name
     progress = runner.Progress(name) if not args.quiet else None
     result = runner.resume(args.run_dir, progress=progress, keep_checkpoints=args.keep_checkpoints,
-                           max_steps=args.max_steps, max_wall_seconds=args.max_wall_seconds)
+                           max_steps=args.max_steps, max_wall_seconds=args.max_wall_seconds, restart=args.restart)
     return _exit_code(result, args.quiet)
 
 
@@ -98,26 +101,16 @@ def cmd_sweep(args) -> int:
     from .campaign.sweep import load_campaign, sweep
 
     campaign = load_campaign(args.campaign)
+    if args.output:  # -o: the run directories go there, whatever the campaign file says
+        campaign.output = Path(args.output)
     rows = sweep(campaign, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
     return 0 if all(r.get("status") == "complete" for r in rows) else 1
 
 
 def cmd_report(args) -> int:
-    from .io.checkpoint import load_latest_checkpoint
-    from .io.rundir import RunDir
-    from .report.markdown import write_report
-    from .scenario import scenario_from_dict
+    from .runner import rewrite_report
 
-    rd = RunDir(args.run_dir)
-    md = rd.metadata()
-    found = load_latest_checkpoint(rd.checkpoints_dir)
-    if found is not None and md.get("status") == "complete":
-        engine = scenario_from_dict(rd.scenario_dict(), source=str(rd.scenario_json)).build()
-        engine.set_state(found[1])
-        figures = [Path(p).name for p in (engine.figures(rd.path) or [])]
-        rd.update_metadata(figures=figures)
-    path = write_report(rd.path)
-    print(path)
+    print(rewrite_report(args.run_dir))
     return 0
 
 
@@ -200,12 +193,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("resume", help="continue a run from its newest checkpoint")
     p.add_argument("run_dir", metavar="RUN_DIR")
+    p.add_argument("--restart", action="store_true",
+                   help="when no checkpoint can be read, start the run again from step 0 (refused otherwise)")
     limits(p)
     p.set_defaults(func=cmd_resume)
 
     p = sub.add_parser("sweep", help="run a campaign of runs on Dask")
     p.add_argument("campaign", metavar="CAMPAIGN.toml")
     p.add_argument("--scheduler", metavar="ADDRESS", help="address of a running Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("-o", "--output", metavar="DIR", help="directory of the run directories (default: the campaign's "
+                                                       "output, else runs/<name> in the current directory)")
     p.add_argument("--workers", type=int, metavar="N", help="workers of the local cluster (default: one per core)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_sweep)
@@ -230,8 +227,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status (see the module docstring)."""
+    from .log import configure_logging
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    configure_logging(quiet=bool(getattr(args, "quiet", False)))
     try:
         return args.func(args)
     except GrainpressError as exc:

@@ -14,7 +14,9 @@ Order of work (the engine contract is in :mod:`grainpress.engine`)::
         step % checkpoint_every_steps == 0 or checkpoint_every_seconds elapsed
                                         -> checkpoints/ckpt_<step>.h5 (atomic, last K kept)
     final row, final snapshot, final checkpoint; summary.json, figures, series.csv,
-    report.md; status "complete"
+    report.md; and only then status "complete" (a kill before that leaves a run that
+    ``resume`` finishes; a complete run whose report is missing gets it back from
+    ``resume`` or ``grainpress report``)
 
 Exactness: a checkpoint stores ``engine.get_state()`` and the rows already written;
 :func:`resume` builds the engine from ``scenario.json``, restores the newest complete
@@ -26,8 +28,13 @@ steps are chunked, which the contract requires).
 
 Ctrl-C or SIGTERM (in the main thread) sets a flag; the run stops at the end of the
 current chunk with a checkpoint.  A second Ctrl-C aborts at once (the previous
-checkpoint stays valid).  For a progress fraction and ETA the runner reads an optional
-``engine.progress`` (0..1) or ``engine.total_steps``.
+checkpoint stays valid).  For a progress fraction and ETA the runner reads
+``engine.progress`` (0..1) or else ``engine.total_steps``; the threads recorded in
+``metadata.json`` are ``engine.threads_used`` (what the engine's kernels run on).
+
+``summary.json`` is strict JSON: a value that is not finite (NaN, inf) is written as
+``null``.  Unreadable checkpoints are skipped with a warning naming each; when every
+checkpoint is unreadable :func:`resume` refuses unless ``restart=True``.
 """
 
 from __future__ import annotations
@@ -45,12 +52,16 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from .errors import GrainpressError, RunDirectoryError, SimulationError
-from .io.checkpoint import load_latest_checkpoint, write_checkpoint
-from .io.rundir import RunDir, environment_metadata, now_iso, prepare_run_dir
+from .io.atomic import write_text_atomic
+from .io.checkpoint import find_latest_checkpoint, write_checkpoint
+from .io.rundir import RunDir, dumps_strict, environment_metadata, now_iso, prepare_run_dir
+from .log import get_logger
 from .io.series import SeriesWriter, read_series, truncate_series, write_series_csv
 from .io.snapshots import remove_snapshots_after, write_snapshot
 from .io.vtk import remove_vtk_after, snapshot_to_vtk, write_pvd_indexes
 from .scenario import Model, load_scenario, normalized, scenario_from_dict
+
+log = get_logger("runner")
 
 
 @dataclass
@@ -78,41 +89,71 @@ def format_duration(seconds: float) -> str:
 
 
 class Progress:
-    """A progress line with rate and ETA on a terminal, periodic log lines otherwise."""
+    """Progress of a run (or a sweep): a bar on a terminal, periodic log lines otherwise.
+
+    On a terminal (the stream, stderr by default, and stdout are both ttys) a ``tqdm`` bar
+    with the percentage, the step count and rate, the simulated time, ETA and elapsed
+    time, redrawn at most every ``interval`` seconds (0.25 s); log records and messages
+    are written above it.  Otherwise (a batch job, a pipe, a file) one plain line every
+    ``interval`` seconds (10 s): ``[HH:MM:SS] label: 12,000 steps, t = ..., 3.1e+03
+    steps/s,  40.0% ETA 0:00:06, elapsed 0:00:04``.  The fraction comes from the engine
+    (``engine.progress`` or ``step / engine.total_steps``); without one, the count and
+    rate only.
+    """
 
     def __init__(self, label: str, unit: str = "steps", stream: TextIO | None = None,
                  interval: float | None = None, tty: bool | None = None, total: int | None = None):
         self.label, self.unit, self.total = label, unit, total
         self.stream = stream if stream is not None else sys.stderr
         if tty is None:
-            isatty = getattr(self.stream, "isatty", None)
-            tty = bool(isatty and isatty())
+            tty = _isatty(self.stream) and (stream is not None or _isatty(sys.stdout))
         self.tty = tty
         self.interval = interval if interval is not None else (0.25 if tty else 10.0)
         self._t0 = self._last = None
         self._count0 = 0
         self._frac0 = None
-        self._width = 0
+        self._bar = None
 
     def start(self, count: int = 0, fraction: float | None = None) -> None:
         self._t0 = self._last = time.monotonic()
         self._count0, self._frac0 = count, fraction
+        if self.tty:
+            self._open_bar(fraction)
 
-    def text(self, count: int, fraction: float | None = None, extra: str = "") -> str:
+    def _open_bar(self, fraction: float | None) -> None:
+        from tqdm import tqdm
+
+        if self._bar is not None:
+            self._bar.close()
+        if fraction is not None:
+            total, initial = _BAR_TICKS, int(round(fraction * _BAR_TICKS))
+        else:
+            total, initial = None, 0
+        self._bar = tqdm(total=total, initial=initial, file=self.stream, desc=self.label,
+                         bar_format=self._bar_format(total is not None, ""), dynamic_ncols=True, mininterval=0.0,
+                         leave=True, disable=False)
+
+    @staticmethod
+    def _bar_format(fraction: bool, text: str) -> str:
+        text = text.replace("{", "{{").replace("}", "}}")
+        return ("{desc}: {percentage:5.1f}%|{bar}| " if fraction else "{desc}: ") + text
+
+    def text(self, count: int, fraction: float | None = None, extra: str = "", bar: bool = False) -> str:
+        """The line (``bar``: its part after the bar, without the label and percentage)."""
         now = time.monotonic()
         if self._t0 is None:
             self.start(count, fraction)
         elapsed = now - self._t0
         rate = (count - self._count0) / elapsed if elapsed > 0 else 0.0
         of = f"/{self.total:,}" if self.total is not None else ""
-        parts = [f"{self.label}: {count:,}{of} {self.unit}"]
+        parts = [f"{count:,}{of} {self.unit}"] if bar else [f"{self.label}: {count:,}{of} {self.unit}"]
         if extra:
             parts.append(extra)
         parts.append(f"{rate:,.3g} {self.unit}/s")
         if fraction is not None:
             f0 = self._frac0 or 0.0
             eta = elapsed * (1.0 - fraction) / (fraction - f0) if fraction > f0 else math.inf
-            parts.append(f"{100 * fraction:5.1f}% ETA {format_duration(eta)}")
+            parts.append(f"ETA {format_duration(eta)}" if bar else f"{100 * fraction:5.1f}% ETA {format_duration(eta)}")
         parts.append(f"elapsed {format_duration(elapsed)}")
         return ", ".join(parts)
 
@@ -123,20 +164,43 @@ class Progress:
         if not force and now - self._last < self.interval:
             return
         self._last = now
-        line = self.text(count, fraction, extra)
         if self.tty:
-            self.stream.write("\r" + line.ljust(self._width))
-            self._width = len(line)
+            if self._bar is None or (fraction is not None) != (self._bar.total is not None):
+                self._open_bar(fraction)
+            if fraction is not None:
+                self._bar.n = int(round(min(max(fraction, 0.0), 1.0) * _BAR_TICKS))
+            self._bar.bar_format = self._bar_format(fraction is not None, self.text(count, fraction, extra, bar=True))
+            self._bar.refresh()
         else:
-            self.stream.write(f"[{time.strftime('%H:%M:%S')}] {line}\n")
-        self.stream.flush()
+            self.stream.write(f"[{time.strftime('%H:%M:%S')}] {self.text(count, fraction, extra)}\n")
+            self.stream.flush()
 
     def message(self, line: str) -> None:
-        if self.tty and self._width:
-            self.stream.write("\r" + " " * self._width + "\r")
-            self._width = 0
-        self.stream.write(line + "\n")
+        """A line of its own (above the bar on a terminal)."""
+        if self.tty:
+            from tqdm import tqdm
+
+            tqdm.write(line, file=self.stream)
+        else:
+            self.stream.write(line + "\n")
         self.stream.flush()
+
+    def close(self) -> None:
+        """End the bar (it stays on the screen at its last state)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+_BAR_TICKS = 1000
+
+
+def _isatty(stream) -> bool:
+    isatty = getattr(stream, "isatty", None)
+    try:
+        return bool(isatty and isatty())
+    except (ValueError, OSError):  # a closed stream
+        return False
 
 
 def _fraction(engine: Any) -> float | None:
@@ -268,6 +332,8 @@ class _Driver:
                     self.record()
                 result = self._loop(guard)
         except BaseException as exc:
+            if self.progress:
+                self.progress.close()
             with contextlib.suppress(Exception):
                 self.series.close()
             status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
@@ -335,6 +401,7 @@ class _Driver:
         self._end_session("interrupted", interrupted_by=reason)
         e = self.engine
         if self.progress:
+            self.progress.close()
             self.progress.message(f"{self.scenario.run.name}: interrupted ({reason}) at step {e.step:,}; "
                                   f"checkpoint written. Continue with: grainpress resume {self.rd.path}")
         return RunResult(self.rd.path, "interrupted", e.step, e.time, interrupted_by=reason, checkpoint=path)
@@ -347,39 +414,99 @@ class _Driver:
             self.snapshot()
         path = self.checkpoint()
         self.series.close()
-        summary = _jsonable(dict(e.summary()))
-        self.rd.summary_json.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-        figures: list[str] = []
-        figure_error = None
-        if self.out.report:
-            try:  # a plotting problem must not fail a finished simulation
-                figures = [Path(p).name for p in (e.figures(self.rd.path) or [])]
-            except Exception as exc:
-                figure_error = f"{type(exc).__name__}: {exc}"
-        self.rd.update_metadata(figures=figures, figure_error=figure_error)
-        write_series_csv(self.rd.series_csv, read_series(self.rd.series_h5))
-        self._end_session("complete")
+        if self.progress:
+            self.progress.update(e.step, _fraction(e), extra=f"t = {e.time:.6g} s", force=True)
+            self.progress.close()
+        summary = write_outputs(e, self.rd, self.out.report)
+        md = self._session_metadata("complete")
         if self.out.report:
             from .report.markdown import write_report
 
-            write_report(self.rd.path)
+            write_report(self.rd.path, metadata=md)
+        self.rd.write_metadata(md)  # complete only once everything above is on disk
+        figure_error = md.get("figure_error")
         if figure_error and self.progress:
             self.progress.message(f"{self.scenario.run.name}: the figures could not be drawn: {figure_error}")
         if self.progress:
-            self.progress.update(e.step, _fraction(e), extra=f"t = {e.time:.6g} s", force=True)
             self.progress.message(f"{self.scenario.run.name}: complete, {e.step:,} steps, "
                                   f"{self.wall_time():.3g} s wall time -> {self.rd.path}")
         return RunResult(self.rd.path, "complete", e.step, e.time, summary=summary, checkpoint=path)
 
-    def _end_session(self, status: str, error: str | None = None, interrupted_by: str | None = None) -> None:
+    def _session_metadata(self, status: str, error: str | None = None,
+                          interrupted_by: str | None = None) -> dict[str, Any]:
         md = self.rd.metadata()
         e = self.engine
         sessions = md.get("sessions", [])
+        threads = threads_used(e)
         if sessions:
-            sessions[-1].update(ended=now_iso(), to_step=int(e.step), status=status)
+            sessions[-1].update(ended=now_iso(), to_step=int(e.step), status=status, threads=threads)
         md.update(status=status, ended=now_iso(), wall_time_s=self.wall_time(), steps=int(e.step),
-                  time=float(e.time), error=error, interrupted_by=interrupted_by, sessions=sessions)
-        self.rd.write_metadata(md)
+                  time=float(e.time), error=error, interrupted_by=interrupted_by, sessions=sessions, threads=threads)
+        return md
+
+    def _end_session(self, status: str, error: str | None = None, interrupted_by: str | None = None) -> None:
+        self.rd.write_metadata(self._session_metadata(status, error, interrupted_by))
+
+
+def threads_used(engine: Any) -> int:
+    """The threads the engine's kernels run on: ``engine.threads_used`` where the engine
+    says (a small DEM system takes the one-thread path whatever numba allows), else
+    numba's current setting."""
+    value = getattr(engine, "threads_used", None)
+    if isinstance(value, int) and not isinstance(value, bool) and value > 0:
+        return value
+    try:
+        import numba
+
+        return int(numba.get_num_threads())
+    except ImportError:  # pragma: no cover
+        return 1
+
+
+def finite_or_none(value: Any) -> Any:
+    """``value`` with every float that is not finite (NaN, inf) replaced by None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_or_none(v) for v in value]
+    return value
+
+
+def write_outputs(engine: Any, rd: RunDir, report: bool) -> dict[str, Any]:
+    """summary.json (strict JSON), the engine's figures and series.csv of a finished
+    engine; the figure names (or the error that stopped them) go into metadata.json."""
+    summary = finite_or_none(_jsonable(dict(engine.summary())))
+    write_text_atomic(rd.summary_json, dumps_strict(summary, indent=2) + "\n", durable=False)
+    figures: list[str] = []
+    figure_error = None
+    if report:
+        try:  # a plotting problem must not fail a finished simulation
+            figures = [Path(p).name for p in (engine.figures(rd.path) or [])]
+        except Exception as exc:
+            figure_error = f"{type(exc).__name__}: {exc}"
+            log.warning("%s: the figures could not be drawn: %s", rd.path, figure_error)
+    rd.update_metadata(figures=figures, figure_error=figure_error)
+    write_series_csv(rd.series_csv, read_series(rd.series_h5))
+    return summary
+
+
+def rewrite_report(run_dir: str | Path) -> Path:
+    """Write report.md again, and for a complete run also the engine's figures and
+    summary.json, from the newest checkpoint (what ``grainpress report`` does)."""
+    from .report.markdown import write_report
+
+    rd = RunDir(run_dir)
+    md = rd.metadata()
+    if md.get("status") == "complete":
+        found, _ = find_latest_checkpoint(rd.checkpoints_dir)
+        if found is not None:
+            model = scenario_from_dict(rd.scenario_dict(), source=str(rd.scenario_json))
+            engine = model.build()
+            engine.set_state(found[1])
+            write_outputs(engine, rd, report=True)
+    return write_report(rd.path)
 
 
 def scenario_hash(scenario: Model) -> str:
@@ -388,9 +515,11 @@ def scenario_hash(scenario: Model) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _start_session(rd: RunDir, from_step: int) -> None:
+def _start_session(rd: RunDir, from_step: int, engine: Any = None) -> None:
     md = rd.metadata()
     env = environment_metadata()
+    if engine is not None:
+        env["threads"] = threads_used(engine)
     md.update(env)
     md.update(status="running", ended=None, error=None, interrupted_by=None)
     md.setdefault("sessions", []).append({"started": now_iso(), "host": env["host"], "pid": env["pid"],
@@ -433,7 +562,7 @@ def run(scenario: Model | dict | str | Path, run_dir: str | Path, *, force: bool
     _apply_threads(model.run.threads)
     engine = model.build()
     rd = prepare_run_dir(run_dir, normalized(model), source_text, force=force)
-    _start_session(rd, 0)
+    _start_session(rd, 0, engine)
     driver = _Driver(engine, model, rd, keep=keep_checkpoints, progress=_progress(progress, model.run.name),
                      max_steps=max_steps, max_wall_seconds=max_wall_seconds, handle_signals=handle_signals)
     return driver.execute(fresh=True)
@@ -441,31 +570,50 @@ def run(scenario: Model | dict | str | Path, run_dir: str | Path, *, force: bool
 
 def resume(run_dir: str | Path, *, progress: Progress | bool | None = None, keep_checkpoints: int = 3,
            max_steps: int | None = None, max_wall_seconds: float | None = None,
-           handle_signals: bool = True) -> RunResult:
+           handle_signals: bool = True, restart: bool = False) -> RunResult:
     """Continue an interrupted, failed or killed run from its newest complete checkpoint.
 
-    Without any checkpoint the run starts again from step 0 in the same directory.
+    Without any checkpoint the run starts again from step 0 in the same directory.  When
+    there are checkpoints but none can be read (each is named in a warning), it refuses
+    (RunDirectoryError) unless ``restart``, which starts again from step 0.  A complete
+    run whose report.md (or summary.json) is missing gets them written again; any other
+    complete run is refused.
     """
     rd = RunDir(run_dir)
     if not rd.path.is_dir():
         raise RunDirectoryError(f"{rd.path}: no such run directory")
     md = rd.metadata()
-    if md.get("status") == "complete":
-        raise RunDirectoryError(f"{rd.path}: the run is already complete; nothing to resume")
     pid = rd.live_elsewhere()
     if pid is not None:
         raise RunDirectoryError(f"{rd.path}: a run is in progress there (pid {pid})")
     model = scenario_from_dict(rd.scenario_dict(), source=str(rd.scenario_json))
+    if md.get("status") == "complete":
+        missing = [p.name for p in (rd.summary_json, rd.report_md if model.run.output.report else None)
+                   if p is not None and not p.is_file()]
+        if not missing:
+            raise RunDirectoryError(f"{rd.path}: the run is already complete; nothing to resume")
+        log.warning("%s: the run is complete but %s missing; writing the report again", rd.path,
+                    " and ".join(missing) + (" is" if len(missing) == 1 else " are"))
+        rewrite_report(rd.path)
+        return RunResult(rd.path, "complete", int(md.get("steps", 0)), float(md.get("time", 0.0)),
+                         summary=rd.summary())
     _apply_threads(model.run.threads)
     engine = model.build()
-    found = load_latest_checkpoint(rd.checkpoints_dir)
+    found, skipped = find_latest_checkpoint(rd.checkpoints_dir)
     driver = _Driver(engine, model, rd, keep=keep_checkpoints, progress=_progress(progress, model.run.name),
                      max_steps=max_steps, max_wall_seconds=max_wall_seconds, handle_signals=handle_signals)
     if found is None:
+        if skipped and not restart:
+            raise RunDirectoryError(
+                f"{rd.path}: none of its {len(skipped)} checkpoints can be read ("
+                + ", ".join(p.name for p in skipped) + "); resuming would start again from step 0. "
+                f"Start it again with `grainpress resume --restart {rd.path}` (Python: resume(..., restart=True))")
+        if skipped:
+            log.warning("%s: no readable checkpoint; starting again from step 0 (restart requested)", rd.path)
         rd.series_h5.unlink(missing_ok=True)
         remove_snapshots_after(rd.snapshots_dir, -1)
         remove_vtk_after(rd.vtk_dir, -1)
-        _start_session(rd, 0)
+        _start_session(rd, 0, engine)
         return driver.execute(fresh=True)
     path, engine_state, runner_state = found
     if runner_state.get("scenario_hash", scenario_hash(model)) != scenario_hash(model):
@@ -484,5 +632,5 @@ def resume(run_dir: str | Path, *, progress: Progress | bool | None = None, keep
     driver.restore(runner_state)
     driver.session_start_step = step
     driver.last_checkpoint = path
-    _start_session(rd, step)
+    _start_session(rd, step, engine)
     return driver.execute(fresh=False)

@@ -182,10 +182,35 @@ def test_progress_lines():
     p = runner.Progress("demo", stream=out, tty=True, interval=0.0)
     p.start(0, 0.0)
     p.update(10, 0.1)
-    p.update(20, 0.2)
-    assert out.getvalue().count("\r") == 2 and "\n" not in out.getvalue()
+    p.update(20, 0.2, extra="t = 2 s")
+    bar = out.getvalue()  # a tqdm bar redrawn in place: percentage, bar, count, rate, ETA
+    assert "\n" not in bar and bar.count("\r") >= 2
+    last = bar.split("\r")[-1]
+    assert last.startswith("demo:  20.0%|") and "| 20 steps, t = 2 s" in last and "ETA" in last
+    p.message("a line above the bar")
+    assert "a line above the bar\n" in out.getvalue()
+    p.close()
     p.message("done")
     assert out.getvalue().endswith("done\n")
+    # a log record goes above the bar too, never into it
+    import logging
+
+    from grainpress.log import configure_logging
+    out = io.StringIO()
+    logger = configure_logging(stream=out)
+    try:
+        p = runner.Progress("demo", stream=out, tty=True, interval=0.0)
+        p.start(0, 0.0)
+        p.update(10, 0.1)
+        logging.getLogger("grainpress.lab").warning("stage 0: a warning")
+        p.update(20, 0.2)
+        p.close()
+    finally:
+        for h in list(logger.handlers):
+            logger.removeHandler(h)
+    lines = out.getvalue().split("\n")
+    assert "grainpress: warning: stage 0: a warning" in [ln.split("\r")[-1] for ln in lines]
+    assert not any("warning" in ln and "%|" in ln.split("\r")[-1] for ln in lines)
     assert runner.format_duration(3725) == "1:02:05" and runner.format_duration(float("inf")) == "?"
 
 

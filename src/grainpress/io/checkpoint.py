@@ -6,7 +6,8 @@ and ``runner`` (the run machinery's own counters: rows written, last record and 
 steps, wall time so far).  It is written under a temporary name, fsynced, and renamed
 (OpenMM's safesave idea), so a kill at any moment leaves the previous checkpoints intact;
 a ``complete`` attribute written last guards against anything else.  Only the last
-``keep`` checkpoints are kept.
+``keep`` checkpoints are kept.  A checkpoint that cannot be read is skipped with a
+warning naming it (:func:`find_latest_checkpoint`).
 """
 
 from __future__ import annotations
@@ -20,8 +21,11 @@ from typing import Any
 import h5py
 
 from ..errors import RunDirectoryError
+from ..log import get_logger
 from .atomic import atomic_path, remove_stale_temporaries
 from .h5tree import read_tree, write_tree
+
+log = get_logger("checkpoint")
 
 FORMAT = "grainpress-checkpoint"
 FORMAT_VERSION = 1
@@ -88,16 +92,29 @@ def read_checkpoint(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
         raise RunDirectoryError(f"{path}: checkpoint cannot be read ({exc})") from None
 
 
-def load_latest_checkpoint(directory: str | Path) -> tuple[Path, dict[str, Any], dict[str, Any]] | None:
-    """The newest checkpoint that reads back completely, or None when there is none.
+def find_latest_checkpoint(directory: str | Path) -> tuple[tuple[Path, dict[str, Any], dict[str, Any]] | None,
+                                                         list[Path]]:
+    """``(found, skipped)``: the newest checkpoint that reads back completely as
+    ``(path, engine_state, runner_state)`` (None when none does), and the newer files that
+    could not be read, newest first.
 
-    A damaged newest file (a disk fault; a kill cannot do it) is skipped in favour of the
-    one before it.
+    A damaged file (a disk fault or a copy cut short; a kill cannot do it) is skipped in
+    favour of the one before it, with a warning on the ``grainpress`` logger naming it and
+    why.  ``found is None and skipped`` means that every checkpoint is unreadable.
     """
+    skipped: list[Path] = []
     for _, path in reversed(list_checkpoints(directory)):
         try:
             engine_state, runner_state = read_checkpoint(path)
-        except RunDirectoryError:
+        except RunDirectoryError as exc:
+            log.warning("skipping checkpoint %s: %s", path, str(exc).removeprefix(f"{path}: "))
+            skipped.append(path)
             continue
-        return path, engine_state, runner_state
-    return None
+        return (path, engine_state, runner_state), skipped
+    return None, skipped
+
+
+def load_latest_checkpoint(directory: str | Path) -> tuple[Path, dict[str, Any], dict[str, Any]] | None:
+    """The newest checkpoint that reads back completely, or None when none does
+    (:func:`find_latest_checkpoint` without the list of skipped files)."""
+    return find_latest_checkpoint(directory)[0]

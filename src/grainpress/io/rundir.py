@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import json
+import math
 import os
 import platform
 import re
@@ -34,6 +35,31 @@ _OUR_FILES = ("scenario.json", "scenario.toml", "metadata.json", "series.h5", "s
 _OUR_PATTERNS = {"snapshots": re.compile(r"^snap_\d{12}\.h5$"),
                  "vtk": re.compile(r"^(particles|contacts|bonds|walls|cell|mesh)(_\d{12}\.vtu|\.pvd)$"),
                  "checkpoints": re.compile(r"^ckpt_\d{12}\.h5$")}
+
+
+def _finite_or_none(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    return value
+
+
+def dumps_strict(data: Any, **kwargs: Any) -> str:
+    """JSON that every strict parser reads: NaN and infinities become ``null``
+    (``json.dumps(..., allow_nan=False)`` after the conversion)."""
+    return json.dumps(_finite_or_none(data), allow_nan=False, **kwargs)
+
+
+def loads_strict(text: str) -> Any:
+    """``json.loads`` that refuses ``NaN``, ``Infinity`` and ``-Infinity`` (which Python's
+    parser accepts by default and strict JSON readers do not)."""
+    def refuse(name: str):
+        raise ValueError(f"not strict JSON: {name}")
+
+    return json.loads(text, parse_constant=refuse)
 
 
 def now_iso() -> str:
@@ -86,7 +112,7 @@ class RunDir:
             raise RunDirectoryError(f"{self.metadata_json}: cannot be read ({exc})") from None
 
     def write_metadata(self, metadata: dict[str, Any]) -> None:
-        write_text_atomic(self.metadata_json, json.dumps(metadata, indent=2, sort_keys=False) + "\n")
+        write_text_atomic(self.metadata_json, dumps_strict(metadata, indent=2, sort_keys=False) + "\n")
 
     def update_metadata(self, **changes: Any) -> dict[str, Any]:
         md = self.metadata()
@@ -110,10 +136,15 @@ class RunDir:
         return json.loads(self.summary_json.read_text(encoding="utf-8"))
 
     def is_complete(self) -> bool:
+        """Status complete, summary.json there, and report.md too unless the scenario turned
+        the report off (a run killed while its report was written is not complete)."""
         try:
-            return self.is_run() and self.metadata().get("status") == "complete" and self.summary_json.is_file()
+            if not (self.is_run() and self.metadata().get("status") == "complete" and self.summary_json.is_file()):
+                return False
+            report = self.scenario_dict().get("run", {}).get("output", {}).get("report", True)
         except RunDirectoryError:
             return False
+        return self.report_md.is_file() or not report
 
     def live_elsewhere(self) -> int | None:
         """The pid of another live process on this host writing this run, if any."""
@@ -182,7 +213,7 @@ def prepare_run_dir(path: str | Path, scenario: dict[str, Any], source_text: str
         rd.path.mkdir(parents=True, exist_ok=True)
         for d in (rd.snapshots_dir, rd.checkpoints_dir):
             d.mkdir(exist_ok=True)
-        write_text_atomic(rd.scenario_json, json.dumps(scenario, indent=2) + "\n")
+        write_text_atomic(rd.scenario_json, dumps_strict(scenario, indent=2) + "\n")
         if source_text is not None:
             write_text_atomic(rd.scenario_toml, source_text)
         run = scenario.get("run", {})

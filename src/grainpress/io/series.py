@@ -2,15 +2,25 @@
 
 ``series.h5`` holds one group ``series`` with one 1-D chunked, unlimited dataset per
 column (``step`` int64, everything else float64) and the column order in the group's
-``columns`` attribute.  The writer uses HDF5's single-writer/multiple-reader mode
-(SWMR): rows are appended in batches and flushed (at most ``flush_rows`` rows or
-``flush_seconds`` seconds late, and always before a checkpoint), and any other process
-or handle may open the file with :func:`read_series` at any time and see a consistent
-prefix of the rows.  SWMR also keeps the file openable after a SIGKILL.
+``columns`` attribute.
 
-A column that first appears after the first row is added by leaving SWMR mode briefly
-(SWMR forbids new datasets); its earlier rows are NaN, as are the rows where an engine
-does not report a column.
+The writer keeps the file *closed* between flushes: rows are buffered and appended in
+batches (at most ``flush_seconds`` late, and always before a checkpoint), each batch by
+open, append, close.  So at almost any moment, during a run and after a ``kill -9``,
+``series.h5`` is an ordinary closed HDF5 file that ``h5py.File(path, "r")`` opens.  The
+append itself (milliseconds per flush) runs in HDF5's single-writer/multiple-reader mode
+(SWMR), so that a reader opening the file in the middle of it with ``swmr=True`` sees a
+consistent prefix of the rows, and a kill that lands inside it leaves a file that opens
+with ``swmr=True`` (a plain open then says "file is already open for write ... h5clear";
+``h5clear -s series.h5`` clears that, and ``grainpress resume`` rewrites the file).
+:func:`read_series` (also :func:`grainpress.io.load_series`) handles every case: it opens
+with ``swmr=True``, retries briefly while a batch is being appended, and cuts the columns
+to a common length.  The writer opens the file without HDF5 file locking, so a reader
+that keeps the file open (a notebook) never stops the run.
+
+A column that first appears after the first row is created in the same append (outside
+SWMR mode, which forbids new datasets); its earlier rows are NaN, as are the rows where an
+engine does not report a column.
 
 On resume the series is cut back to the rows of the checkpoint by
 :func:`truncate_series` (read, rewrite under a temporary name, rename), so that the
@@ -41,26 +51,26 @@ def _dtype(name: str):
 
 
 class SeriesWriter:
-    """Append rows (dicts of scalars) to ``series.h5``."""
+    """Append rows (dicts of scalars) to ``series.h5``, closing the file between flushes."""
 
-    def __init__(self, path: str | Path, flush_rows: int = 256, flush_seconds: float = 1.0):
+    def __init__(self, path: str | Path, flush_rows: int = 4096, flush_seconds: float = 1.0):
         self.path = Path(path)
         self.flush_rows = flush_rows
         self.flush_seconds = flush_seconds
         self._buffer: list[dict[str, float]] = []
         self._last_flush = time.monotonic()
+        self._closed = False
         if self.path.exists():
-            self._file = h5py.File(self.path, "a", libver="latest")
-            group = self._file[GROUP]
-            self.columns = [str(c) for c in group.attrs["columns"]]
-            self.n_rows = int(group["step"].shape[0]) if "step" in group else 0
+            with _open_for_append(self.path) as f:
+                group = f[GROUP]
+                self.columns = [_name(c) for c in group.attrs["columns"]]
+                self.n_rows = int(group["step"].shape[0]) if "step" in group else 0
         else:
-            self._file = h5py.File(self.path, "w", libver="latest")
-            group = self._file.create_group(GROUP)
+            with h5py.File(self.path, "w", libver="latest", locking=False) as f:
+                group = f.create_group(GROUP)
+                group.attrs["columns"] = np.array([], dtype=h5py.string_dtype())
             self.columns = []
-            group.attrs["columns"] = np.array([], dtype=h5py.string_dtype())
             self.n_rows = 0
-        self._file.swmr_mode = True
 
     # rows -------------------------------------------------------------------------
     def append(self, row: Mapping[str, float]) -> None:
@@ -81,45 +91,43 @@ class SeriesWriter:
         return self.n_rows + len(self._buffer)
 
     def flush(self) -> None:
-        """Write the queued rows and make them visible to readers."""
+        """Append the queued rows (open, append, close) and so make them visible to readers."""
         self._last_flush = time.monotonic()
         if not self._buffer:
             return
-        rows, self._buffer = self._buffer, []
-        new = [k for r in rows for k in r if k not in self.columns]
-        if new:
-            self._add_columns(list(dict.fromkeys(new)))
-        group = self._file[GROUP]
+        if self._closed:
+            raise SimulationError(f"{self.path}: the series writer is closed")
+        rows = self._buffer
+        new = list(dict.fromkeys(k for r in rows for k in r if k not in self.columns))
         k = len(rows)
-        for name in self.columns:
-            ds = group[name]
-            fill = 0 if name == "step" else math.nan
-            values = np.array([r.get(name, fill) for r in rows], dtype=_dtype(name))
-            ds.resize((self.n_rows + k,))
-            ds[self.n_rows:] = values
-            ds.flush()
-        self.n_rows += k
-        self._file.flush()
-
-    def _add_columns(self, names: list[str]) -> None:
-        self._file.close()
-        with h5py.File(self.path, "a", libver="latest") as f:
+        with _open_for_append(self.path) as f:
             group = f[GROUP]
-            for name in names:
-                data = np.full(self.n_rows, math.nan) if name != "step" else np.zeros(self.n_rows, np.int64)
-                group.create_dataset(name, data=data.astype(_dtype(name)), maxshape=(None,),
-                                     chunks=(CHUNK,), dtype=_dtype(name))
-            self.columns = self.columns + names
-            group.attrs["columns"] = np.array(self.columns, dtype=h5py.string_dtype())
-        self._file = h5py.File(self.path, "a", libver="latest")
-        self._file.swmr_mode = True
+            if new:  # new datasets: before SWMR mode, which forbids them
+                for name in new:
+                    data = np.full(self.n_rows, math.nan) if name != "step" else np.zeros(self.n_rows, np.int64)
+                    group.create_dataset(name, data=data.astype(_dtype(name)), maxshape=(None,),
+                                         chunks=(CHUNK,), dtype=_dtype(name))
+                group.attrs["columns"] = np.array(self.columns + new, dtype=h5py.string_dtype())
+                f.flush()
+            f.swmr_mode = True
+            for name in self.columns + new:
+                ds = group[name]
+                fill = 0 if name == "step" else math.nan
+                values = np.array([r.get(name, fill) for r in rows], dtype=_dtype(name))
+                ds.resize((self.n_rows + k,))
+                ds[self.n_rows:] = values
+                ds.flush()
+        self.columns = self.columns + new
+        self.n_rows += k
+        self._buffer = []
 
     def close(self) -> None:
-        if self._file:
-            with contextlib.suppress(Exception):
+        """Write what is queued; the file is closed already (it is only open inside a flush)."""
+        if not self._closed:
+            try:
                 self.flush()
-            self._file.close()
-            self._file = None
+            finally:
+                self._closed = True
 
     def __enter__(self):
         return self
@@ -128,37 +136,53 @@ class SeriesWriter:
         self.close()
 
 
-def _open_for_reading(path: Path) -> h5py.File:
+def _name(c) -> str:
+    return c.decode() if isinstance(c, bytes) else str(c)
+
+
+def _open_for_append(path: Path) -> h5py.File:
+    """The writer's handle: no HDF5 file locking, so that a reader holding the file open
+    (plainly or with ``swmr=True``) does not stop the run; one writer per run directory is
+    guaranteed by the run machinery."""
     try:
-        return h5py.File(path, "r", swmr=True, libver="latest")
-    except OSError:
-        pass
-    try:
-        return h5py.File(path, "r", locking=False)
+        return h5py.File(path, "a", libver="latest", locking=False)
     except OSError as exc:
-        raise RunDirectoryError(f"{path}: time series cannot be opened ({exc})") from None
+        raise SimulationError(f"{path}: time series cannot be opened for writing ({exc}); if a kill left it "
+                              f"flagged as open, `h5clear -s {path}` clears it") from None
+
+
+def _open_for_reading(path: Path) -> h5py.File:
+    """Open for reading whatever the file's state: closed (the usual case), in the middle of
+    an append (SWMR), or left flagged as open by a kill inside an append (SWMR again)."""
+    last = None
+    for attempt in range(40):  # an append takes milliseconds; new columns are created outside SWMR
+        for kwargs in ({"swmr": True, "libver": "latest"}, {}, {"locking": False}):
+            try:
+                return h5py.File(path, "r", **kwargs)
+            except OSError as exc:
+                last = exc
+        time.sleep(0.05)
+    raise RunDirectoryError(f"{path}: time series cannot be opened ({last})") from None
 
 
 def read_series(path: str | Path, n_rows: int | None = None) -> dict[str, np.ndarray]:
     """All columns of ``series.h5`` (or its first ``n_rows``), as ``{name: array}``.
 
-    Safe while a run is writing the file.  Columns are cut to the shortest length seen,
-    so a reader that catches a batch half-written gets a consistent prefix.
+    Safe while a run is writing the file and after the run was killed (see the module
+    docstring).  Columns are cut to the shortest length seen, so a reader that catches a
+    batch half-written gets a consistent prefix.
     """
     path = Path(path)
     if not path.is_file():
         raise RunDirectoryError(f"{path}: no time series (series.h5 missing)")
-    with _open_for_reading(path) as f:
-        if GROUP not in f:
-            return {}
-        group = f[GROUP]
-        columns = [c.decode() if isinstance(c, bytes) else str(c) for c in group.attrs.get("columns", [])]
-        data = {}
-        for name in columns:
-            ds = group[name]
-            with contextlib.suppress(AttributeError):
-                ds.refresh()
-            data[name] = ds[...]
+    for attempt in range(20):
+        try:
+            data = _read_columns(path)
+            break
+        except (KeyError, RuntimeError, OSError, ValueError):  # caught in the middle of an append
+            if attempt == 19:
+                raise RunDirectoryError(f"{path}: time series cannot be read") from None
+            time.sleep(0.05)
     if data:
         n = min(len(v) for v in data.values())
         if n_rows is not None:
@@ -167,6 +191,29 @@ def read_series(path: str | Path, n_rows: int | None = None) -> dict[str, np.nda
             n = n_rows
         data = {k: v[:n] for k, v in data.items()}
     return data
+
+
+def _read_columns(path: Path) -> dict[str, np.ndarray]:
+    with _open_for_reading(path) as f:
+        if GROUP not in f:
+            return {}
+        group = f[GROUP]
+        columns = [_name(c) for c in group.attrs.get("columns", [])]
+        data = {}
+        for name in columns:
+            ds = group[name]
+            with contextlib.suppress(AttributeError):
+                ds.refresh()
+            data[name] = ds[...]
+    return data
+
+
+def load_series(path: str | Path) -> dict[str, np.ndarray]:
+    """The time series of a run directory (or of a ``series.h5`` file) as ``{column: array}``:
+    :func:`read_series`, which opens the file during a run, after a clean end and after a
+    ``kill -9`` alike.  Exported as ``grainpress.io.load_series``."""
+    path = Path(path)
+    return read_series(path / "series.h5" if path.is_dir() else path)
 
 
 def write_series_file(path: str | Path, data: Mapping[str, np.ndarray]) -> None:

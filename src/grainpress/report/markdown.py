@@ -15,7 +15,7 @@ from ..io.rundir import RunDir
 from ..io.series import read_series
 from ..io.snapshots import list_snapshots
 from ..io.vtk import vtu_files
-from .figures import plot_series
+from .figures import MAX_PANELS, plot_series, series_panels
 
 _METADATA_ROWS = [("name", "name"), ("kind", "kind"), ("status", "status"), ("seed", "seed"),
                   ("steps", "steps"), ("simulated time [s]", "time"), ("wall time [s]", "wall_time_s"),
@@ -25,6 +25,8 @@ _METADATA_ROWS = [("name", "name"), ("kind", "kind"), ("status", "status"), ("se
 
 
 def _cell(value: Any) -> str:
+    if value is None:
+        return "null"
     if isinstance(value, float):
         text = f"{value:.6g}"
     else:
@@ -38,10 +40,15 @@ def _table(rows: list[tuple[str, Any]], header: tuple[str, str]) -> list[str]:
     return out
 
 
-def write_report(run_dir: str | Path, figures: list[str] | None = None) -> Path:
-    """Write ``report.md`` (and ``series.png``) into a run directory; return its path."""
+def write_report(run_dir: str | Path, figures: list[str] | None = None,
+                 metadata: dict[str, Any] | None = None) -> Path:
+    """Write ``report.md`` (and ``series.png``) into a run directory; return its path.
+
+    ``metadata``: what to report instead of metadata.json (the runner passes the final
+    metadata, written only after the report, so that a run is complete only with its report).
+    """
     rd = RunDir(run_dir)
-    md = rd.metadata()
+    md = metadata if metadata is not None else rd.metadata()
     scenario = rd.scenario_dict() if rd.scenario_json.is_file() else {}
     lines = [f"# {md.get('name', 'run')} ({md.get('kind', '?')})", ""]
     lines += ["## Run", ""] + _table([(label, md.get(key)) for label, key in _METADATA_ROWS if key in md],
@@ -58,8 +65,16 @@ def write_report(run_dir: str | Path, figures: list[str] | None = None) -> Path:
         series = read_series(rd.series_h5)
         path = plot_series(series, rd.path / "series.png")
         if path is not None:
+            panels = series_panels(series)
             lines += ["## Time series", "", f"{len(series.get('step', []))} rows; columns: "
                       + ", ".join(f"`{c}`" for c in series), "", "![time series](series.png)", ""]
+            caption = [f"`series.png`: {len(panels['plotted'])} columns against time"]
+            if panels["empty"]:
+                caption.append("not drawn, no finite value: " + ", ".join(f"`{c}`" for c in panels["empty"]))
+            if panels["left_out"]:
+                caption.append(f"not drawn (more than {MAX_PANELS} panels): "
+                               + ", ".join(f"`{c}`" for c in panels["left_out"]))
+            lines += ["; ".join(caption) + " (all columns are in `series.h5` and `series.csv`).", ""]
     if figure_names:
         lines += ["## Figures", ""]
         for name in figure_names:
