@@ -221,12 +221,19 @@ def _pick_member(members: list[Any], tag: Any) -> Any:
     return None
 
 
-def _locate(cls: type[BaseModel], loc: tuple[Any, ...]) -> tuple[str | None, Any, Any, list[Any], bool]:
+def _locate(cls: type[BaseModel], loc: tuple[Any, ...]) -> tuple[str | None, Any, Any, list[Any], bool, list[Any]]:
     """Follow a validation error's location through the model classes:
-    ``(field name, FieldInfo, remaining annotation, its metadata, inside a container)``,
-    or ``(None, ...)`` when the location is a table (a cross-field check) or unknown."""
+    ``(field name, FieldInfo, remaining annotation, its metadata, inside a container,
+    location to show)``, field name None when the location is a table (a cross-field
+    check) or unknown.  The location to show leaves out pydantic's tags of union members
+    (``stages[0].file``, not ``stages[0].save.file``)."""
     ann: Any = cls
     name, field, meta, inside = None, None, [], False
+    shown: list[Any] = []
+
+    def rest(i: int) -> list[Any]:
+        return shown + [x for x in loc[i:] if not (isinstance(x, str) and _UNION_TAG.search(x))]
+
     i = 0
     while i < len(loc):
         item = loc[i]
@@ -236,9 +243,10 @@ def _locate(cls: type[BaseModel], loc: tuple[Any, ...]) -> tuple[str | None, Any
             if isinstance(item, str) and item in ann.model_fields:
                 field = ann.model_fields[item]
                 name, ann, meta, inside = item, field.annotation, list(field.metadata), False
+                shown.append(item)
                 i += 1
                 continue
-            return None, None, None, [], False
+            return None, None, None, [], False, rest(i)
         members = _union_members(ann)
         if members is not None:
             if len(members) == 1:
@@ -246,7 +254,7 @@ def _locate(cls: type[BaseModel], loc: tuple[Any, ...]) -> tuple[str | None, Any
                 continue
             chosen = _pick_member(members, item)
             if chosen is None:
-                return name, field, None, meta, inside
+                return name, field, None, meta, inside, rest(i)
             ann = chosen
             i += 1
             continue
@@ -261,15 +269,17 @@ def _locate(cls: type[BaseModel], loc: tuple[Any, ...]) -> tuple[str | None, Any
             else:
                 ann = args[0] if args else Any
             meta, inside = [], True
+            shown.append(item)
             i += 1
             continue
         if origin is dict and args:
             ann, meta, inside = args[1], [], True
+            shown.append(item)
             i += 1
             continue
-        return name, field, None, meta, inside
+        return name, field, None, meta, inside, rest(i)
     ann, more = _strip(ann)
-    return name, field, ann, meta + more, inside
+    return name, field, ann, meta + more, inside, shown
 
 
 def _bounds(meta: list[Any]) -> list[tuple[str, Any]]:
@@ -304,7 +314,9 @@ def _kind_words(ann: Any) -> str | None:
     if ann is bool:
         return "true or false"
     if ann is str:
-        return "text"
+        return None
+    if _is_model(ann):
+        return "a table"
     origin, args = typing.get_origin(ann), typing.get_args(ann)
     if origin is tuple and args and args[-1] is not Ellipsis:
         inner = {_strip(a)[0] for a in args}
@@ -335,7 +347,7 @@ def field_hint(cls: type[BaseModel] | None, loc: tuple[Any, ...]) -> str:
     if cls is None:
         return ""
     try:
-        name, field, ann, meta, inside = _locate(cls, loc)
+        name, field, ann, meta, inside, _ = _locate(cls, loc)
     except Exception:  # a location the walker does not know: no hint rather than no message
         return ""
     if field is None:
@@ -360,15 +372,25 @@ def field_hint(cls: type[BaseModel] | None, loc: tuple[Any, ...]) -> str:
     return text
 
 
+_CONTAINER_TYPES = {"list_type", "dict_type", "tuple_type", "model_type", "model_attributes_type", "string_type"}
+_NAMED = re.compile(r"^([a-z_][a-z0-9_]*(?:\[\d+\])?(?:\.[a-z_][a-z0-9_]*(?:\[\d+\])?)*): ")
+
+
 def format_validation_error(err: ValidationError, source: str = "scenario", cls: type[BaseModel] | None = None) -> str:
     """One line per problem: ``field.path: what is wrong (got VALUE); allowed: range,
     description [unit]`` (the hint when ``cls``, the validated model, is given)."""
     lines = [f"{source}: {err.error_count()} invalid field(s)"]
-    merged: dict[str, list[str]] = {}
+    merged: dict[str, list[tuple[str, str]]] = {}
     hints: dict[str, str] = {}
+    hinted: set[str] = set()
     for e in err.errors(include_url=False):
         loc = tuple(x for x in e["loc"] if not (isinstance(x, str) and x.startswith("function-")))
-        shown_loc = tuple(x for x in loc if not (isinstance(x, str) and _UNION_TAG.search(x) and x not in ("",)))
+        shown_loc = tuple(x for x in loc if not (isinstance(x, str) and _UNION_TAG.search(x)))
+        if cls is not None:
+            try:
+                shown_loc = tuple(_locate(cls, loc)[5])
+            except Exception:  # keep pydantic's location
+                pass
         where = _format_location(shown_loc)
         msg = e["msg"]
         if msg.startswith("Value error, "):
@@ -379,12 +401,22 @@ def format_validation_error(err: ValidationError, source: str = "scenario", cls:
         shown = "" if e["type"] in ("missing", "extra_forbidden") or isinstance(got, dict) else f" (got {got!r})"
         if len(shown) > 120:
             shown = shown[:117] + "...)"
-        merged.setdefault(where, []).append(f"{msg}{shown}")
-        if where not in hints and e["type"] != "extra_forbidden":
+        merged.setdefault(where, []).append((e["type"], f"{msg}{shown}"))
+        # the hint of the first error that is not a union alternative's wrong container type
+        if e["type"] != "extra_forbidden" and where not in hinted:
             hints[where] = field_hint(cls, loc)
-    for where, msgs in merged.items():
+            if e["type"] not in _CONTAINER_TYPES:
+                hinted.add(where)
+    for where, found in merged.items():
         hint = hints.get(where, "")
-        lines.append(f"  {where}: {'; or: '.join(dict.fromkeys(msgs))}" + (f"; {hint}" if hint else ""))
+        # of the alternatives of a union, a wrong container type says less than a wrong value
+        useful = [m for t, m in found if t not in _CONTAINER_TYPES] or [m for _, m in found]
+        text = "; or: ".join(dict.fromkeys(useful))
+        named = _NAMED.match(text)
+        if named and (where == "(top level)" or named.group(1).startswith(where.split("[")[0])):
+            lines.append(f"  {text}")  # a cross-field check that names its field itself
+        else:
+            lines.append(f"  {where}: {text}" + (f"; {hint}" if hint else ""))
     return "\n".join(lines)
 
 

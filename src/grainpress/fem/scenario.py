@@ -197,7 +197,8 @@ class FemEngine:
         self.stage = 0
         self.top0 = float(self.system.wall_point[1, 1]) if walls is not None else 0.0
         self.height0 = self._height()
-        self._curve: list[tuple[float, float, float]] = [self._curve_point()]
+        #: (packing fraction, stress, time, nominal strain) every 50 steps (each implicit step)
+        self._curve: list[tuple[float, float, float, float]] = [self._curve_point()]
 
     # ------------------------------------------------------------------ protocol
     def _height(self) -> float:
@@ -228,7 +229,12 @@ class FemEngine:
         return float(-s.wall_force[0, 1] / width)
 
     def _curve_point(self):
-        return (self.system.packing_fraction(), self._stress(), self.system.time)
+        return (self.system.packing_fraction(), self._stress(), self.system.time, self._strain())
+
+    def _strain(self) -> float:
+        """Nominal compressive strain of the loading direction: 1 - height / initial height
+        (top wall, plate gap or cell size along y)."""
+        return 1.0 - self._height() / self.height0
 
     def _loaded(self) -> bool:
         s, load, geo = self.system, self.scenario.loading, self.scenario.geometry
@@ -280,6 +286,42 @@ class FemEngine:
     @property
     def finished(self) -> bool:
         return self.stage == 2
+
+    @property
+    def progress(self) -> float:
+        """Fraction done, for the progress bar: the loading's way to its target (packing
+        fraction of a box, strain of plates and cells, or porosity when that comes first),
+        then with ``unload`` the way back (each half of the bar), or the share of
+        ``max_time`` if larger; 1 only when finished."""
+        if self.stage == 2:
+            return 1.0
+        s, load, geo = self.system, self.scenario.loading, self.scenario.geometry
+        strain = self._strain()
+        if geo.type == "box":
+            pf0, target = self._curve[0][0], load.target_packing_fraction
+            way = (s.packing_fraction() - pf0) / (target - pf0) if target > pf0 else 1.0
+            strain_max = 1.0 - pf0 / target
+        else:
+            way = strain / load.target_strain
+            if s.periodic and load.target_porosity > 0:
+                pf0, pf_end = self._curve[0][0], 1.0 - load.target_porosity
+                if pf_end > pf0:
+                    way = max(way, (s.packing_fraction() - pf0) / (pf_end - pf0))
+            strain_max = load.target_strain
+        if not load.unload:
+            f = way
+        elif self.stage == 0:
+            f = 0.5 * way
+        else:
+            f = 0.5 + 0.5 * (1.0 - strain / strain_max if strain_max > 0 else 1.0)
+        f = max(f, s.time / load.max_time)
+        return float(min(max(f, 0.0), 0.999)) if np.isfinite(f) else 0.0
+
+    @property
+    def threads_used(self) -> int:
+        """numba's threads, or 1 for a mesh below the solver's parallel threshold."""
+        s = self.system
+        return 1 if s.tri.shape[0] < s.parallel_min_elements else int(numba.get_num_threads())
 
     def advance(self, max_steps: int) -> int:
         done = 0
@@ -374,7 +416,10 @@ class FemEngine:
         for k in ENERGY_KEYS:
             s.energy[k] = float(state[f"energy_{k}"])
         self.stage = int(state["stage"])
-        self._curve = [tuple(r) for r in np.asarray(state["curve"]).reshape(-1, 3)]
+        curve = np.asarray(state["curve"], dtype=np.float64)
+        if curve.ndim == 2 and curve.shape[1] == 3:  # checkpoints written before the strain column
+            curve = np.column_stack([curve, np.full(curve.shape[0], np.nan)])
+        self._curve = [tuple(r) for r in curve.reshape(-1, 4)]
         # refresh the output work arrays (stresses, nodal J) without touching the state
         s._evaluate(s.x, s.x, 0.0, np.zeros_like(s.wall_point))
 
@@ -382,12 +427,20 @@ class FemEngine:
         s = self.system
         e = s.energies()
         curve = np.array(self._curve)
-        return {"n_particles": s.mesh.n_particles, "n_elements": s.mesh.n_elements, "steps": s.step,
-                "time": s.time, "final_packing_fraction": s.packing_fraction(),
-                "max_stress": float(curve[:, 1].max()), "energy_external": e["external"],
-                "energy_stored": e["stored"], "energy_viscous": e["viscous"], "energy_frictional": e["frictional"],
-                "energy_damping": e["damping"], "energy_balance_error": e["balance_error"],
-                "mesh_min_angle_deg": self.mesh_report["min_angle_deg"]}
+        out = {"n_particles": s.mesh.n_particles, "n_elements": s.mesh.n_elements, "steps": s.step,
+               "time": s.time, "final_packing_fraction": s.packing_fraction(),
+               "max_stress": float(curve[:, 1].max()), "energy_external": e["external"],
+               "energy_stored": e["stored"], "energy_viscous": e["viscous"], "energy_frictional": e["frictional"],
+               "energy_damping": e["damping"], "energy_balance_error": e["balance_error"],
+               "mesh_min_angle_deg": self.mesh_report["min_angle_deg"]}
+        if self.scenario.geometry.type == "disk_between_plates":
+            # no container, so no packing fraction: the plates' force and travel instead
+            del out["final_packing_fraction"]
+            d = self.scenario.geometry.diameter
+            out.update(max_force_per_thickness=float(curve[:, 1].max() * d),
+                       max_plate_displacement=float(np.nanmax(curve[:, 3]) * d),
+                       max_nominal_strain=float(np.nanmax(curve[:, 3])))
+        return out
 
     def figures(self, run_dir: Path) -> list[Path]:
         import matplotlib
@@ -395,13 +448,29 @@ class FemEngine:
         import matplotlib.pyplot as plt
         curve = np.array(self._curve)
         fig, ax = plt.subplots(figsize=(5, 4))
-        ax.plot(curve[:, 0], curve[:, 1] / self.system.material.young, "-")
-        ax.set_xlabel("packing fraction [-]")
-        ax.set_ylabel("stress / E [-]")
-        ax.set_yscale("symlog", linthresh=1e-5)
-        ax.set_title("stress on the loading boundary")
+        if self.scenario.geometry.type == "disk_between_plates":
+            # force-displacement of the plates (no container: no packing fraction)
+            d = self.scenario.geometry.diameter
+            u, force = curve[:, 3] * d * 1e3, curve[:, 1] * d
+            turn = int(np.nanargmax(curve[:, 3])) if np.isfinite(curve[:, 3]).any() else len(u) - 1
+            ax.plot(u[:turn + 1], force[:turn + 1], "-", label="loading")
+            if turn + 1 < len(u):
+                ax.plot(u[turn:], force[turn:], "-", label="unloading")
+            ax.set_xlabel("plate displacement [mm]")
+            ax.set_ylabel("force per unit thickness [N/m]")
+            ax.set_title(f"disk between plates (D = {d * 1e3:g} mm)")
+            ax.legend(fontsize=8)
+            name = "fem_force_displacement.png"
+        else:
+            ax.plot(curve[:, 0], curve[:, 1] / self.system.material.young, "-")
+            ax.set_xlabel("packing fraction [-]")
+            ax.set_ylabel("stress / E [-]")
+            ax.set_yscale("symlog", linthresh=1e-5)
+            ax.set_title("stress on the loading boundary")
+            name = "fem_stress_packing_fraction.png"
+        ax.grid(True, alpha=0.3)
         fig.tight_layout()
-        path = Path(run_dir) / "fem_stress_packing_fraction.png"
+        path = Path(run_dir) / name
         fig.savefig(path, dpi=120)
         plt.close(fig)
         return [path]
