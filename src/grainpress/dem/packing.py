@@ -153,17 +153,10 @@ def place_random(rng: np.random.Generator, radius: np.ndarray, lo, hi, periodic=
     return pos
 
 
-def load_xyzr(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """Positions and radii from a text file of ``x y z r`` rows (``#`` comments allowed)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(f"particles.file: {str(path)!r} does not exist or is not a file")
-    try:
-        data = np.loadtxt(path, ndmin=2, comments="#")
-    except ValueError as exc:
-        raise ScenarioError(f"particles.file: {str(path)!r} is not a table of numbers 'x y z r': {exc}") from None
-    if data.shape[1] != 4:
-        raise ScenarioError(f"particles.file: {str(path)!r} must have 4 columns 'x y z r' (found {data.shape[1]})")
-    if not np.all(np.isfinite(data)) or np.any(data[:, 3] <= 0):
-        raise ScenarioError(f"particles.file: {str(path)!r}: every value must be finite and every radius > 0")
-    return np.ascontiguousarray(data[:, :3]), np.ascontiguousarray(data[:, 3])
+def load_xyzr(path: str | Path, field: str = "particles.file") -> tuple[np.ndarray, np.ndarray]:
+    """Positions and radii from a text file of ``x y z r`` rows (``#`` comments allowed);
+    a ScenarioError naming ``field``, the file and the line otherwise
+    (:func:`grainpress.paths.read_xyzr_checked`)."""
+    from ..paths import read_xyzr_checked
+
+    return read_xyzr_checked(field, path)

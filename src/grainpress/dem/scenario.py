@@ -47,9 +47,11 @@ import numba
 import numpy as np
 from pydantic import Field, model_validator
 
+from .. import limits
 from ..engine import SimulationClock
 from ..errors import ScenarioError
-from ..scenario import Model, RunSettings
+from ..paths import read_xyzr_checked
+from ..scenario import InputPath, Model, RunSettings
 from .packing import load_xyzr, place_random, random_radii
 from .simulation import ENERGY_KEYS, Simulation
 from .state import Material, Particles
@@ -67,7 +69,8 @@ class ParticlesSpec(Model):
     radius_max: float | None = Field(1.5e-3, gt=0, le=10.0, description="uniform maximum radius [m]")
     sigma: float = Field(0.2, ge=0, le=2.0, description="lognormal standard deviation of ln r [-]")
     density: float = Field(2650.0, gt=0, le=1e6, description="solid density [kg/m3]")
-    file: str | None = Field(None, min_length=1, description="text file of 'x y z r' rows [m] to load instead of generating")
+    file: InputPath | None = Field(None, description="text file of 'x y z r' rows [m] to load instead of generating "
+                                                     "(read from anywhere; checked line by line before the run)")
     region_lo: Vec3 | None = Field(None, description="corner of the region to fill [m] (default: domain.lo)")
     region_hi: Vec3 | None = Field(None, description="opposite corner of the region to fill [m] (default: domain.hi)")
     velocity_std: float = Field(0.0, ge=0, le=1e3, description="standard deviation of random initial velocities [m/s]")
@@ -82,7 +85,8 @@ class MaterialSpec(Model):
     young: float | None = Field(None, gt=0, description="Young's modulus [Pa]: linear law body stiffness 2 E r (YADE), or Hertz")
     stiffness_ratio: float = Field(0.5, gt=0, le=10, description="ks/kn [-]")
     poisson: float = Field(0.3, gt=-1, lt=0.5, description="Poisson ratio [-] (Hertz-Mindlin)")
-    friction: float = Field(0.5, ge=0, le=10, description="friction coefficient mu = tan(phi) [-]")
+    friction: float = Field(0.5, ge=0, le=2, description="friction coefficient mu = tan(phi) [-] (the studies use "
+                                                        "0.1-1.0; above 2, phi > 63 deg, is not a granular material)")
     beta_n: float = Field(0.0, ge=0, lt=1, description="normal viscous damping, fraction of critical [-]")
     beta_s: float = Field(0.0, ge=0, lt=1, description="tangential viscous damping, fraction of critical [-]")
 
@@ -111,7 +115,7 @@ class WallSpec(Model):
     kn: float | None = Field(None, gt=0, description="wall body stiffness [N/m] (default: rigid, the particle's own)")
     ks: float | None = Field(None, gt=0, description="wall shear body stiffness [N/m]")
     young: float | None = Field(None, gt=0, description="wall Young's modulus [Pa] (Hertz law; default 1000 x the particles')")
-    friction: float = Field(0.0, ge=0, le=10, description="wall friction coefficient [-] (frictionless by default)")
+    friction: float = Field(0.0, ge=0, le=2, description="wall friction coefficient [-] (frictionless by default; at most 2)")
     beta_n: float = Field(0.0, ge=0, lt=1, description="normal viscous damping, fraction of critical [-]")
     beta_s: float = Field(0.0, ge=0, lt=1, description="tangential viscous damping [-]")
 
@@ -182,7 +186,92 @@ class DemScenario(Model):
     integration: IntegrationSpec = Field(default_factory=IntegrationSpec)
     end: EndSpec = Field(default_factory=EndSpec)
 
+    def critical_dt_bounds(self) -> tuple[float, float] | None:
+        """``(low, high)`` bounds of the critical step min sqrt(m/k) [s] from the scenario
+        alone (None with a packing file): the smallest particle with the stiffest and the
+        softest contact it can have (walls are at most as stiff as the particle in series)."""
+        ps, mat = self.particles, self.material
+        if ps.file is not None:
+            return None
+        r = {"mono": ps.radius, "uniform": ps.radius, "lognormal": ps.radius / 3.0}[ps.distribution]
+        m = ps.density * 4.0 / 3.0 * math.pi * r**3
+        if mat.law == "hertz":
+            if mat.young is None:
+                return None
+            k_max = 2.0 * mat.young * r / (1.0 - mat.poisson**2)
+            k_min = 0.07 * mat.young * r / (1.0 - mat.poisson**2) / 2.0
+        else:
+            kn = 2.0 * mat.young * r if mat.young is not None else mat.kn
+            if kn is None:
+                return None
+            k_max, k_min = kn, 0.5 * kn
+        return math.sqrt(m / k_max), math.sqrt(m / k_min)
+
+    @model_validator(mode="after")
+    def _reasonable_steps(self):
+        try:
+            problem = self._steps_problem()
+        except ArithmeticError:  # an estimate out of float range: the engine checks the exact count
+            problem = None
+        if problem:
+            raise ValueError(problem)
+        return self
+
+    def _steps_problem(self) -> str | None:
+        """A time step so small that the run cannot end is refused with the step count
+        (see :mod:`grainpress.limits`); the engine checks the exact count again."""
+        integ, end = self.integration, self.end
+        if integ.dt_safety < limits.MIN_DT_FRACTION:
+            return (f"integration.dt_safety: {integ.dt_safety:g} is below {limits.MIN_DT_FRACTION:g} of the "
+                    f"critical step; the run could not end (typically 0.1-0.3)")
+        bounds = self.critical_dt_bounds()
+        if integ.dt is not None and bounds is not None and integ.dt < limits.MIN_DT_FRACTION * bounds[0]:
+            return (
+                f"integration.dt: {integ.dt:g} s is below {limits.MIN_DT_FRACTION:g} x the critical step "
+                f"(at least {bounds[0]:.3g} s for these particles)"
+                + (f", about {end.duration / integ.dt:.3g} steps for end.duration = {end.duration:g} s"
+                   if end.duration is not None else "") + "; give dt_safety (0.1-0.3) instead")
+        ps, mat = self.particles, self.material
+        if integ.dt is not None:
+            dt, field, how = integ.dt, "integration.dt", f"integration.dt = {integ.dt:g} s"
+        elif bounds is not None:
+            dt, field = integ.dt_safety * bounds[1], None
+            stiff = (f"material.young = {mat.young:g} Pa" if mat.young is not None else f"material.kn = {mat.kn:g} N/m")
+            how = (f"dt <= {dt:.3g} s: integration.dt_safety = {integ.dt_safety:g} x the critical step sqrt(m/k) of "
+                   f"particles.radius = {ps.radius:g} m, particles.density = {ps.density:g} kg/m3 and {stiff}")
+        else:
+            return None
+        for span, name in ((end.duration, "end.duration"), (end.min_time if end.kinetic_energy is not None else None,
+                                                              "end.min_time")):
+            if span:
+                msg = limits.steps_error(field or name, span / dt, f"{name} = {span:g} s at {how}",
+                                         hint=f"use a larger time step or shorten {name}")
+                if msg:
+                    return msg
+        if integ.skin is not None and self.particles.file is None:
+            rmax = {"mono": self.particles.radius, "uniform": self.particles.radius_max or self.particles.radius,
+                    "lognormal": 3.0 * self.particles.radius}[self.particles.distribution]
+            if integ.skin > 10.0 * rmax:
+                return (f"integration.skin: {integ.skin:g} m is more than 10 particle radii ({rmax:g} m): the "
+                        f"neighbour list would hold nearly every pair (default 0.2 x the mean radius)")
+        return None
+
+    def preflight(self) -> None:
+        """Before anything is allocated: the packing file (existence, format, line by
+        line) and the memory the particles need."""
+        ps = self.particles
+        per = limits.BYTES_PER_DEM_PARTICLE
+        if ps.file is not None:
+            cap = max(1, limits.available_memory() // per)
+            _, radius = read_xyzr_checked("particles.file", ps.file, max_rows=cap)
+            limits.check_memory("particles.file", radius.size * per, f"the {radius.size} particles of {ps.file} "
+                                f"x ~{limits.format_bytes(per)}")
+        else:
+            limits.check_memory("particles.count", ps.count * per, f"{ps.count} particles x ~{limits.format_bytes(per)}",
+                                hint="lower particles.count")
+
     def build(self) -> "DemEngine":
+        self.preflight()
         return DemEngine(self)
 
 
@@ -268,6 +357,10 @@ class DemEngine(SimulationClock):
         self._rows: list[tuple[float, float, float]] = []
         self._finished = False
         end = sc.end
+        if end.duration is not None:
+            limits.check_steps("integration.dt" if integ.dt is not None else "integration.dt_safety",
+                               end.duration / self.sim.dt, f"end.duration = {end.duration:g} s at dt = {self.sim.dt:.3g} s",
+                               hint="use a larger time step or shorten end.duration")
         self._end_steps = int(math.ceil(end.duration / self.sim.dt - 1e-9)) if end.duration is not None else None
 
     # ----------------------------------------------------------------- contract
