@@ -108,12 +108,16 @@ def state_material(state_file: str | Path) -> dict[str, Any]:
 
     from ..errors import ScenarioError
 
-    if not Path(state_file).is_file():
+    from ..paths import check_state_file, load_npz
+
+    if not Path(state_file).exists():
         raise ScenarioError(f"specimen.state_file: {str(state_file)!r} does not exist (write it with a stage type = 'save')")
-    with np.load(state_file, allow_pickle=False) as z:
-        if "lab.material" not in z.files:
-            raise ScenarioError(f"specimen.state_file: {str(state_file)!r} was not written by a lab save stage")
-        return json.loads(str(z["lab.material"]))
+    path = check_state_file("specimen.state_file", state_file, ("lab.material",))
+    try:
+        return json.loads(str(load_npz("specimen.state_file", path)["lab.material"]))
+    except ValueError:
+        raise ScenarioError(f"specimen.state_file: {str(state_file)!r}: lab.material is not the JSON of a "
+                            f"[material] table; it was not written by a lab save stage") from None
 
 
 def hold_state(state_file: str | Path, out: str | Path, integration: dict[str, Any] | None = None,

@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import math
 import warnings
+import zipfile
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
@@ -67,12 +68,19 @@ from pydantic import Field, model_validator
 
 from ..analysis import inertial_number, peak, rendulic_second_order_work, triaxial_stress_ratio, unstable_cones
 from ..dem import preparation as prep
+from .. import limits
 from ..engine import SimulationClock
 from ..errors import ScenarioError
-from ..scenario import Model, RunSettings
+from ..paths import active_write_root, check_state_file, load_npz, output_path, read_xyzr_checked
+from ..scenario import InputPath, Model, OutputPath, RunSettings
 from . import loading as ld
 
 QUASI_STATIC_I = 1e-3
+#: the largest interparticle friction angle accepted [rad]: 60 deg (mu = tan 60 = 1.73)
+FRICTION_ANGLE_MAX = math.radians(60.0)
+#: arrays a state file of a save stage holds (besides the simulation's other arrays)
+STATE_KEYS = ("lab.material", "lab.container", "lab.lo", "lab.hi", "lab.ref_lengths", "lab.ref_volume",
+              "particles.position", "particles.radius", "dt", "step", "time")
 
 
 class SpecimenSpec(Model):
@@ -88,9 +96,12 @@ class SpecimenSpec(Model):
     container: Literal["box", "cylinder", "periodic"] = Field("box", description="container")
     porosity: float = Field(0.84, gt=0.3, lt=0.99, description="porosity of the prepared container (cloud, expansion) [-]")
     aspect: float = Field(1.0, gt=0.2, le=5.0, description="height / width of the container [-]")
-    file: str | None = Field(None, min_length=1, description="x y z r packing file (method = file)")
-    state_file: str | None = Field(None, min_length=1, description=".npz written by a save stage (method = state)")
-    export: str | None = Field(None, min_length=1, description="write the prepared packing as x y z r to this file")
+    file: InputPath | None = Field(None, description="x y z r packing file (method = file; read from anywhere, checked "
+                                                     "line by line before the run)")
+    state_file: InputPath | None = Field(None, description=".npz written by a save stage (method = state; read from "
+                                                           "anywhere, checked before the run)")
+    export: OutputPath | None = Field(None, description="write the prepared packing as x y z r to this file (in a "
+                                                        "scenario file: relative, under the run directory or --write-root)")
     grow_steps: int = Field(4000, ge=10, le=10_000_000, description="radius-expansion steps [steps]")
 
     @model_validator(mode="after")
@@ -108,7 +119,8 @@ class LabMaterial(Model):
     density: float = Field(1377.0, gt=0, le=1e5, description="grain density [kg/m3]")
     young: float = Field(681e6, gt=0, le=1e13, description="Young's modulus E: contact stiffness kn = E R [Pa]")
     stiffness_ratio: float = Field(0.385, gt=0, le=1.0, description="kt / kn [-]")
-    friction_angle: float = Field(0.31, ge=0, lt=1.5, description="interparticle friction angle [rad]")
+    friction_angle: float = Field(0.31, ge=0, le=FRICTION_ANGLE_MAX, description="interparticle friction angle [rad] "
+                                  "(at most 60 deg = 1.047 rad, mu = 1.73; the coke study uses 0.31 rad)")
     local_damping: float = Field(0.4, ge=0, lt=1, description="Cundall's local damping (YADE NewtonIntegrator damping) [-]")
     density_scaling: float = Field(1.0, ge=1.0, le=1e8, description="factor on every mass (explicit, recorded) [-]")
 
@@ -210,7 +222,8 @@ class HoldStage(_Servo):
 
 class SaveStage(Model):
     type: Literal["save"]
-    file: str = Field(..., min_length=1, description="path of the .npz state to write")
+    file: OutputPath = Field(..., description="path of the .npz state to write (in a scenario file: relative, under the "
+                                              "run directory or --write-root)")
 
 
 Stage = Annotated[Union[ConsolidateStage, TriaxialStage, OedometerStage, ProbeStage, HoldStage, SaveStage],
@@ -240,7 +253,86 @@ class LabScenario(Model):
             out.append(ProbeStage(type="probe", **self.probe.model_dump()))
         return out
 
+    def critical_dt_bounds(self) -> tuple[float, float] | None:
+        """``(low, high)`` bounds of the critical step min sqrt(m/k) [s] of a generated
+        specimen (None for method = file or state): the smallest sphere with scaled mass,
+        body stiffness 2 E r in series with at most as stiff a partner."""
+        sp, mat = self.specimen, self.material
+        if sp.method in ("file", "state"):
+            return None
+        if sp.distribution == "mono":
+            r = sp.radius
+        elif sp.distribution == "list":
+            r = 0.5 * min(d for d, _ in sp.classes) if sp.classes else None
+        else:
+            r = sp.radius_min
+        if r is None:
+            return None
+        m = mat.density * mat.density_scaling * 4.0 / 3.0 * math.pi * r**3
+        return math.sqrt(m / (2.0 * mat.young * r)), math.sqrt(m / (mat.young * r))
+
+    @model_validator(mode="after")
+    def _reasonable_steps(self):
+        try:
+            problem = self._steps_problem()
+        except ArithmeticError:  # an estimate out of float range: the engine checks the exact count
+            problem = None
+        if problem:
+            raise ValueError(problem)
+        return self
+
+    def _steps_problem(self) -> str | None:
+        integ = self.integration
+        if integ.dt_safety < limits.MIN_DT_FRACTION:
+            return (f"integration.dt_safety: {integ.dt_safety:g} is below {limits.MIN_DT_FRACTION:g} of the "
+                    f"critical step; the stages could not end (typically 0.3-0.5)")
+        bounds = self.critical_dt_bounds()
+        if bounds is None:
+            return None
+        if integ.dt is not None and integ.dt < limits.MIN_DT_FRACTION * bounds[0]:
+            span = sum(float(st.duration if getattr(st, "duration", None) else getattr(st, "max_time", 0.0))
+                       for st in self.all_stages())
+            return (
+                f"integration.dt: {integ.dt:g} s is below {limits.MIN_DT_FRACTION:g} x the critical step (at least "
+                f"{bounds[0]:.3g} s for these spheres): the stages (up to {span:g} s of simulated time) could need "
+                f"{span / integ.dt:.3g} steps; give dt_safety (0.3-0.5) instead")
+        dt = integ.dt if integ.dt is not None else integ.dt_safety * bounds[1]
+        sp, mat = self.specimen, self.material
+        how = (f"integration.dt = {dt:g} s" if integ.dt is not None else
+               f"dt <= {dt:.3g} s: integration.dt_safety = {integ.dt_safety:g} x the critical step of "
+               f"specimen.radius (radius_min, classes), material.density = {mat.density:g} kg/m3 x "
+               f"material.density_scaling = {mat.density_scaling:g} and material.young = {mat.young:g} Pa")
+        for i, st in enumerate(self.all_stages()):
+            if st.type == "probe" and st.duration is not None:
+                where = f"stages[{i}].duration" if i < len(self.stages) else "probe.duration"
+                msg = limits.steps_error(where, st.duration / dt, f"{where} = {st.duration:g} s at {how}")
+                if msg:
+                    return msg
+        return None
+
+    def preflight(self) -> None:
+        """Before anything is allocated: the packing or state file (existence, format),
+        the memory the spheres need, the written paths under the write root."""
+        sp = self.specimen
+        per = limits.BYTES_PER_DEM_PARTICLE
+        if sp.method == "file":
+            cap = max(1, limits.available_memory() // per)
+            _, radius = read_xyzr_checked("specimen.file", sp.file, max_rows=cap)
+            limits.check_memory("specimen.file", radius.size * per,
+                                f"the {radius.size} spheres of {sp.file} x ~{limits.format_bytes(per)}")
+        elif sp.method == "state":
+            _checked_state(sp.state_file)
+        else:
+            limits.check_memory("specimen.count", sp.count * per, f"{sp.count} spheres x ~{limits.format_bytes(per)}",
+                                hint="lower specimen.count")
+        if sp.export:
+            output_path("specimen.export", sp.export, check_only=True)
+        for i, st in enumerate(self.stages):
+            if st.type == "save":
+                output_path(f"stages[{i}].file", st.file, check_only=True)
+
     def build(self) -> "LabEngine":
+        self.preflight()
         return LabEngine(self)
 
 
@@ -249,12 +341,32 @@ _ROW_KEYS = ("time", "stage", "sigma_x", "sigma_y", "sigma_z", "p", "q", "eta", 
              "porosity", "coordination_number", "n_contacts", "kinetic_energy", "unbalanced_force", "inertial_number")
 
 
+def _checked_state(path: str) -> dict[str, Any]:
+    """The arrays of a save stage's state file, checked: an .npz of plain arrays with the
+    lab keys, positions (N, 3) and radii (N,) finite; ScenarioError naming the field."""
+    field = "specimen.state_file"
+    if not Path(path).exists():
+        raise ScenarioError(f"{field}: {path!r} does not exist (write it with a stage type = 'save')")
+    p = check_state_file(field, path, STATE_KEYS)
+    with zipfile.ZipFile(p) as z:
+        size = sum(i.file_size for i in z.infolist())
+    limits.check_memory(field, 3 * size, f"the arrays of {path} ({limits.format_bytes(size)}) and the simulation")
+    state = load_npz(field, p)
+    pos = np.asarray(state["particles.position"])
+    rad = np.asarray(state["particles.radius"])
+    if pos.ndim != 2 or pos.shape[1] != 3 or rad.shape != (pos.shape[0],) or pos.shape[0] < 1 \
+            or not (np.issubdtype(pos.dtype, np.number) and np.issubdtype(rad.dtype, np.number)):
+        raise ScenarioError(f"{field}: {path!r}: particles.position must be (N, 3) and particles.radius (N,) numbers "
+                            f"(got {pos.shape} and {rad.shape}); it was not written by a stage type = 'save'")
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(rad)) and np.all(rad > 0)):
+        raise ScenarioError(f"{field}: {path!r}: positions and radii must be finite and radii > 0")
+    if not (isinstance(state["dt"], float) and math.isfinite(state["dt"]) and state["dt"] > 0):
+        raise ScenarioError(f"{field}: {path!r}: dt must be a finite time step > 0 s (got {state['dt']!r})")
+    return state
+
+
 def _load_state_file(path: str) -> dict[str, Any]:
-    p = Path(path)
-    if not p.is_file():
-        raise ScenarioError(f"specimen.state_file: {path!r} does not exist (write it with a stage type = 'save')")
-    with np.load(p, allow_pickle=False) as z:
-        return {k: (z[k].item() if z[k].ndim == 0 else z[k].copy()) for k in z.files}
+    return _checked_state(path)
 
 
 class LabEngine(SimulationClock):
@@ -275,7 +387,11 @@ class LabEngine(SimulationClock):
             if str(loaded.get("lab.material", "")) != sc.material.model_dump_json():
                 raise ScenarioError(f"material: must equal the [material] of the run that wrote {sp.state_file!r} "
                                     f"(friction is not part of the saved state); it was {loaded.get('lab.material')}")
-            c = prep.Container(str(loaded["lab.container"]), np.asarray(loaded["lab.lo"], float), np.asarray(loaded["lab.hi"], float))
+            try:
+                c = prep.Container(str(loaded["lab.container"]), np.asarray(loaded["lab.lo"], float),
+                                   np.asarray(loaded["lab.hi"], float))
+            except (KeyError, ValueError, TypeError) as exc:
+                raise ScenarioError(f"specimen.state_file: {sp.state_file!r}: the container cannot be read ({exc})") from None
             sim = prep.make_simulation(np.asarray(loaded["particles.position"]), np.asarray(loaded["particles.radius"]), c, mat,
                                        dt=float(loaded["dt"]))
             spec = prep.Specimen(sim, c, mat, {"method": "state", "file": sp.state_file})
@@ -295,8 +411,15 @@ class LabEngine(SimulationClock):
                 raise ScenarioError(f"integration.dt: {sc.integration.dt:.4g} s is above the critical time step "
                                     f"{spec.sim.critical_dt:.4g} s")
             spec.sim.dt = float(sc.integration.dt)
+        self._pending_export = None
         if sp.export:
-            prep.export_packing(spec, sp.export, comment=f"grainpress lab specimen {sc.run.name}")
+            # under a write root (a run of the command line or a sweep) the run directory
+            # is created after the engine: the packing is written at the first advance
+            export = (spec.sim.particles.position.copy(), spec.sim.particles.radius.copy())
+            if active_write_root() is None:
+                self._write_export(export)
+            else:
+                self._pending_export = export
         self.spec = spec
         self.sim = sim = spec.sim
         p = sim.particles
@@ -324,7 +447,11 @@ class LabEngine(SimulationClock):
         self.initial_porosity = float("nan")
         if loaded is not None:
             sim_keys = {k: v for k, v in loaded.items() if not k.startswith(("lab.", "engine."))}
-            sim.set_state(sim_keys)
+            try:
+                sim.set_state(sim_keys)
+            except (KeyError, ValueError, TypeError, IndexError) as exc:
+                raise ScenarioError(f"specimen.state_file: {sp.state_file!r} is not a complete state of a save stage "
+                                    f"({type(exc).__name__}: {exc})") from None
             self.loading._cache_step = -1
             self.loading.ref_lengths = np.asarray(loaded["lab.ref_lengths"], float).copy()
             self.ref_volume = float(loaded["lab.ref_volume"])
@@ -532,20 +659,24 @@ class LabEngine(SimulationClock):
             w = float(rendulic_second_order_work([dsl], [dsa], [0.5 * (de[0] + de[1])], [de[2]])[0]) if st.norm > 0 else float("nan")
             self.probe_results.append([st.alpha_deg, w, 0.5 * (de[0] + de[1]), de[2], 0.5 * (ds[0] + ds[1]), ds[2]])
         elif st.type == "save":
-            self.save(st.file)
+            self.save(st.file, f"stages[{self.stage_index}].file")
 
     def sim_density_scaling(self) -> float:
         return self.scenario.material.density_scaling
 
-    def save(self, path: str) -> Path:
-        """Write the exact state plus the container to ``path`` (.npz)."""
+    def _write_export(self, export) -> None:
+        path = output_path("specimen.export", self.scenario.specimen.export)
+        prep.write_xyzr(path, export[0], export[1], comment=f"grainpress lab specimen {self.scenario.run.name}")
+
+    def save(self, path: str, field: str = "stages.file") -> Path:
+        """Write the exact state plus the container to ``path`` (.npz; under the active
+        write root, :func:`grainpress.paths.output_path`)."""
         st = self.get_state()
         st["lab.container"] = np.array(self.spec.container.kind)
         st["lab.lo"] = self.spec.container.lo
         st["lab.hi"] = self.spec.container.hi
         st["lab.material"] = np.array(self.scenario.material.model_dump_json())
-        p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
+        p = output_path(field, path)
         np.savez(p, **{k: np.asarray(v) for k, v in st.items()})
         return p
 
@@ -553,6 +684,9 @@ class LabEngine(SimulationClock):
         """Up to ``max_steps`` steps; end conditions are tested when the step count is a
         multiple of ``integration.check_every``, so chunking does not change results."""
         ce = self.scenario.integration.check_every
+        if self._pending_export is not None:
+            self._write_export(self._pending_export)
+            self._pending_export = None
         done = 0
         while not self.finished:
             st = self.stages[self.stage_index]
