@@ -34,6 +34,7 @@ vanishes or the initial position is back (box) or the cell strain is back to zer
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any, Literal
 
@@ -41,12 +42,18 @@ import numba
 import numpy as np
 from pydantic import Field, model_validator
 
+from .. import limits
 from ..errors import ScenarioError
 from ..scenario import Model, RunSettings
 from .materials import Material
 from .mesh import (assemble_disks, hexagonal_lattice_cell, mesh_quality, random_box_packing,
                    random_periodic_packing, square_lattice_cell)
 from .solvers import ENERGY_KEYS, ContactSettings, FemSystem, Walls
+
+
+#: the shortest Prony relaxation time accepted [s]: far below any stable step of these
+#: meshes (1e-7..1e-4 s), the term relaxes within one step and only lowers the modulus
+PRONY_TAU_MIN = 1e-9
 
 
 class FemGeometry(Model):
@@ -88,18 +95,42 @@ class FemMaterialTable(Model):
     young: float = Field(4.485e5, gt=0, description="instantaneous Young's modulus [Pa] (default: mu = 0.15 MPa at nu = 0.495)")
     poisson: float = Field(0.495, gt=-1, lt=0.5, description="instantaneous Poisson ratio [-]")
     density: float = Field(1180.0, gt=0, description="mass density [kg/m^3]")
-    shear_prony: list[tuple[float, float]] = Field(default_factory=list, description="shear Prony terms [(g_i [-], tau_i [s]), ...]")
-    bulk_prony: list[tuple[float, float]] = Field(default_factory=list, description="bulk Prony terms [(k_i [-], tau_i [s]), ...]")
+    shear_prony: list[tuple[float, float]] = Field(default_factory=list, max_length=50,
+                                                   description="shear Prony terms [(g_i [-], tau_i [s]), ...]: g_i >= 0, "
+                                                               f"sum g_i < 1, tau_i >= {PRONY_TAU_MIN:g} s")
+    bulk_prony: list[tuple[float, float]] = Field(default_factory=list, max_length=50,
+                                                  description="bulk Prony terms [(k_i [-], tau_i [s]), ...]: k_i >= 0, "
+                                                              f"sum k_i < 1, tau_i >= {PRONY_TAU_MIN:g} s")
     volumetric: Literal["quadratic", "logarithmic", "simo_miehe"] = Field(
         "quadratic", description="volumetric energy of model = 'abaqus': K/2 (J-1)^2 (ABAQUS NEO HOOKE), K/2 (ln J)^2, or "
                                  "K/4 (J^2-1-2 ln J) (ABAQUS ARRUDA-BOYCE); see grainpress.fem.materials")
+
+    @model_validator(mode="after")
+    def _prony(self):
+        for name, terms, sym in (("shear_prony", self.shear_prony, "g"), ("bulk_prony", self.bulk_prony, "k")):
+            if terms and self.model != "abaqus":
+                raise ValueError(f"material.{name}: viscoelastic Prony terms need model = 'abaqus' (dev/vol split)")
+            for i, (w, tau) in enumerate(terms):
+                if w < 0:
+                    raise ValueError(f"material.{name}[{i}]: {sym}_i must be >= 0 (got {w!r})")
+                if tau < PRONY_TAU_MIN:
+                    raise ValueError(f"material.{name}[{i}]: the relaxation time tau_i = {tau!r} s is below "
+                                     f"{PRONY_TAU_MIN:g} s, far below the stable step of any of these meshes")
+            if sum(w for w, _ in terms) >= 1:
+                raise ValueError(f"material.{name}: the weights {sym}_i must sum to less than 1 "
+                                 f"(got {sum(w for w, _ in terms)!r})")
+        if self.volumetric != "quadratic" and self.model != "abaqus":
+            raise ValueError(f"material.volumetric: {self.volumetric!r} needs model = 'abaqus' (the 'neohookean' "
+                             f"model has its own volumetric energy lambda/2 (ln J)^2)")
+        return self
 
 
 class FemContactTable(Model):
     penalty: float = Field(10.0, gt=0, description="normal penalty eps_n = penalty E* / h_boundary [-]")
     tangential_ratio: float = Field(1.0, ge=0, description="tangential over normal penalty [-]")
-    friction: float = Field(0.2, ge=0, le=10, description="particle-particle Coulomb friction coefficient [-]")
-    wall_friction: float = Field(0.0, ge=0, le=10, description="particle-wall Coulomb friction coefficient [-]")
+    friction: float = Field(0.2, ge=0, le=2, description="particle-particle Coulomb friction coefficient [-] (the "
+                                                        "studies use 0-0.8; at most 2)")
+    wall_friction: float = Field(0.0, ge=0, le=2, description="particle-wall Coulomb friction coefficient [-] (at most 2)")
     max_depth: float = Field(0.5, gt=0, le=1, description="deepest accepted penetration, fraction of the master radius [-]")
 
 
@@ -136,7 +167,100 @@ class FemScenario(Model):
     solver: FemSolverTable = Field(default_factory=FemSolverTable)
     loading: FemLoadingTable = Field(default_factory=FemLoadingTable)
 
+    def n_elements(self) -> int:
+        """Triangles of the mesh: particles x triangles per particle."""
+        geo = self.geometry
+        n = {"box": geo.n_particles, "random_periodic": geo.n_particles, "square_lattice": 1,
+             "hexagonal_lattice": 2, "disk_between_plates": 1}[geo.type]
+        return n * geo.n_triangles
+
+    def loading_time_bound(self) -> float:
+        """A lower bound of the simulated time the loading takes [s] (capped at
+        ``loading.max_time``): the wall travel or cell strain to the target at the given
+        speed, the solid area kept (a compressible solid only needs more)."""
+        geo, load = self.geometry, self.loading
+        if geo.type == "box":
+            a, b = geo.d_min, geo.d_max
+            ed2 = (a * a + a * b + b * b) / 3.0 if geo.distribution == "number" else a * b
+            area = geo.n_particles * math.pi * ed2 / 4.0
+            width = geo.width if geo.width is not None else math.sqrt(area / geo.packing_fraction * 0.42 / 0.51)
+            height = area / (geo.packing_fraction * width)
+            travel = height * max(0.0, 1.0 - geo.packing_fraction / load.target_packing_fraction)
+            t = travel / load.wall_velocity
+        elif geo.type == "disk_between_plates":
+            t = load.target_strain * geo.diameter / load.wall_velocity
+        else:
+            phi0 = {"square_lattice": math.pi / 4.0, "hexagonal_lattice": math.pi / (2.0 * math.sqrt(3.0))}.get(
+                geo.type, geo.packing_fraction)
+            strain = load.target_strain
+            if load.target_porosity > 0:
+                strain = min(strain, max(0.0, 1.0 - phi0 / (1.0 - load.target_porosity)))
+            t = strain / load.strain_rate
+        return min(t, load.max_time)
+
+    def stable_dt_bound(self) -> float:
+        """An upper bound of the explicit time step [s]: dt_safety x (smallest altitude /
+        dilatational wave speed), the altitude of the mean triangle of the largest disk
+        (no triangle of area A has a smaller altitude than sqrt(sqrt(3) A)) and the wave
+        modulus lambda + 2 mu, or target_dt when density scaling reaches it."""
+        geo, m, s = self.geometry, self.material, self.solver
+        d = geo.d_max if geo.type in ("box", "random_periodic") else geo.diameter
+        h = math.sqrt(math.sqrt(3.0) * math.pi * d * d / (4.0 * geo.n_triangles))
+        mu = m.young / (2.0 * (1.0 + m.poisson))
+        lam = m.young * m.poisson / ((1.0 + m.poisson) * (1.0 - 2.0 * m.poisson))
+        c = math.sqrt((lam + 2.0 * mu) / (m.density * s.mass_scaling))
+        return s.dt_safety * max(h / c, s.target_dt)
+
+    @model_validator(mode="after")
+    def _reasonable_steps(self):
+        try:
+            problem = self._steps_problem()
+        except ArithmeticError:  # an estimate out of float range: the engine checks the exact count
+            problem = None
+        if problem:
+            raise ValueError(problem)
+        return self
+
+    def _steps_problem(self) -> str | None:
+        s, geo, load, m = self.solver, self.geometry, self.loading, self.material
+        if s.type == "explicit" and s.dt_safety < limits.MIN_DT_FRACTION:
+            return (f"solver.dt_safety: {s.dt_safety:g} is below {limits.MIN_DT_FRACTION:g} of the critical "
+                    f"step; the loading could not end (typically 0.5-0.9)")
+        t = self.loading_time_bound()
+        speed = "loading.wall_velocity" if geo.type in ("box", "disk_between_plates") else "loading.strain_rate"
+        target = {"box": "loading.target_packing_fraction from geometry.packing_fraction and geometry.n_particles, "
+                         "geometry.d_min, geometry.d_max, geometry.width",
+                  "disk_between_plates": "loading.target_strain of geometry.diameter"}.get(
+            geo.type, "loading.target_strain (or loading.target_porosity)")
+        if s.type == "implicit":
+            field, dt, how = "solver.load_step", s.load_step, f"implicit steps of solver.load_step = {s.load_step:g} s"
+        else:
+            dt = self.stable_dt_bound()
+            field = speed
+            how = (f"explicit steps of at most {dt:.3g} s: solver.dt_safety = {s.dt_safety:g} x the critical step of "
+                   f"the mesh (geometry.n_triangles = {geo.n_triangles}, the disk size, material.young = "
+                   f"{m.young:g} Pa, material.poisson = {m.poisson:g}, material.density = {m.density:g} kg/m3, "
+                   f"solver.mass_scaling, solver.target_dt)")
+        msg = limits.steps_error(field, t / dt, f"loading to {target} at {speed} = "
+                                 f"{load.wall_velocity if speed.endswith('velocity') else load.strain_rate:g} takes at "
+                                 f"least {t:.3g} s (capped by loading.max_time) in {how}",
+                                 hint=f"raise {speed}" + (" or solver.load_step" if s.type == "implicit" else
+                                                          ", coarsen the mesh or use mass scaling"))
+        if msg:
+            return msg
+        return None
+
+    def preflight(self) -> None:
+        """Before meshing: the memory of the mesh and its work arrays."""
+        n = self.n_elements()
+        per = (limits.BYTES_PER_FEM_TRIANGLE_IMPLICIT if self.solver.type == "implicit"
+               else limits.BYTES_PER_FEM_TRIANGLE_EXPLICIT)
+        limits.check_memory("geometry.n_triangles", n * per,
+                            f"{n} triangles (geometry.n_particles x geometry.n_triangles) x ~{limits.format_bytes(per)}",
+                            hint="lower geometry.n_particles or geometry.n_triangles")
+
     def build(self) -> "FemEngine":
+        self.preflight()
         return FemEngine(self)
 
 
