@@ -41,6 +41,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
+from .. import limits
 from ..errors import ScenarioError, SimulationError
 from ..scenario import Model, RunSettings
 from . import materials as _materials
@@ -56,12 +57,20 @@ from .model import (
 )
 
 
+#: the shortest particle velocity relaxation time accepted [s]: Stokes' value for 0.1 um
+#: particles (Table 1: 9e-4 to 0.23 s); below it the gas drag term of the model is void
+RELAXATION_TIME_MIN = 1e-8
+#: the shortest output sample interval accepted [s] (the drop tests last milliseconds)
+SAMPLE_INTERVAL_MIN = 1e-9
+
+
 class MaterialTable(Model):
     """``[material]``: a Table 1 material by name, with overrides, or a full user material."""
 
     name: str | None = Field(None, description=f"Table 1 material: {', '.join(_materials.TABLE1)}; omit for a user material")
-    particle_density: float | None = Field(None, gt=0.0, le=30000.0, description="particle density rho_p [kg/m^3]")
-    particle_diameter: float | None = Field(None, gt=0.0, le=0.1, description="representative particle diameter d_p [m]")
+    particle_density: float | None = Field(None, ge=10.0, le=30000.0, description="particle density rho_p [kg/m^3]")
+    particle_diameter: float | None = Field(None, ge=1e-7, le=0.1, description="representative particle diameter d_p [m] "
+                                                                                "(Table 1: 10-140 um)")
     porosity_loose: float | None = Field(None, gt=0.0, lt=1.0, description="porosity of the loose fill eps0, default initial porosity [-]")
     porosity_loosest: float | None = Field(None, gt=0.0, lt=1.0, description="porosity at tau_min, the loosest packing [-]")
     porosity_b: float | None = Field(None, gt=0.0, lt=1.0, description="porosity at tau_b (unstable -> intermediate structure) [-]")
@@ -69,7 +78,9 @@ class MaterialTable(Model):
     porosity_dense: float | None = Field(None, gt=0.0, lt=1.0, description="porosity at tau_max (compact layer) [-]")
     alpha1: float | None = Field(None, gt=0.0, le=10.0, description="reduced dry-friction coefficient of the loose layer, eq. (1) [-]")
     alpha2: float | None = Field(None, gt=0.0, le=1e6, description="resistance to plastic compression above tau_cr, eq. (2) [-]")
-    relaxation_time: float | None = Field(None, gt=0.0, le=100.0, description="particle velocity relaxation time tau_v [s]; default Stokes rho_p d^2/(18 mu_g)")
+    relaxation_time: float | None = Field(None, ge=RELAXATION_TIME_MIN, le=100.0,
+                                          description="particle velocity relaxation time tau_v [s]; default Stokes "
+                                                      "rho_p d^2/(18 mu_g) (Table 1: 9e-4 to 0.23 s; at least 1e-8 s)")
 
     def resolve(self) -> _materials.LayerMaterial:
         """The material as a validated :class:`LayerMaterial` (ScenarioError naming the field)."""
@@ -137,7 +148,16 @@ class SimulationTable(Model):
     """``[simulation]``: time span, output sampling and tolerance."""
 
     duration: float = Field(0.2, gt=0.0, le=1e4, description="simulated time after the stop (the run ends earlier if friction stops the layer) [s]")
-    sample_interval: float = Field(0.0, ge=0.0, le=1e3, description="time between output samples (engine steps); 0 = T_l/400 [s]")
+    sample_interval: float = Field(0.0, ge=0.0, le=1e3, description="time between output samples (engine steps); "
+                                                                  "0 = T_l/400 [s]; else at least 1e-9 s")
+
+    @model_validator(mode="after")
+    def _interval(self):
+        if 0.0 < self.sample_interval < SAMPLE_INTERVAL_MIN:
+            raise ValueError(f"simulation.sample_interval: {self.sample_interval!r} s is below {SAMPLE_INTERVAL_MIN:g} s "
+                             f"(0 = T_l/400): up to {self.duration / self.sample_interval:.3g} samples over "
+                             f"simulation.duration = {self.duration:g} s, and at most 1e7 are allowed")
+        return self
     rtol: float = Field(1e-10, ge=1e-13, le=1e-3, description="relative tolerance of solve_ivp (DOP853) [-]")
 
 
@@ -194,6 +214,25 @@ class LayerScenario(Model):
                 lines.append(f"{where.get(head, head)}{sep}{rest}")
             raise ScenarioError("\n".join(lines)) from None
 
+    @model_validator(mode="after")
+    def _stokes_relaxation(self):
+        """Stokes' tau_v of a user or Table 1 material (no relaxation_time given) must not
+        fall below RELAXATION_TIME_MIN either."""
+        m = self.material
+        if m.relaxation_time is not None:
+            return self
+        base = _materials.TABLE1.get(m.name) if m.name is not None else None
+        rho = m.particle_density if m.particle_density is not None else getattr(base, "particle_density", None)
+        d = m.particle_diameter if m.particle_diameter is not None else getattr(base, "particle_diameter", None)
+        if rho is None or d is None:
+            return self
+        tau = rho * d * d / (18.0 * self.gas.viscosity)
+        if tau < RELAXATION_TIME_MIN:
+            raise ValueError(f"material.relaxation_time: Stokes' tau_v = rho_p d_p^2 / (18 mu_g) = {tau:.3g} s (from "
+                             f"material.particle_density, material.particle_diameter and gas.viscosity) is below "
+                             f"{RELAXATION_TIME_MIN:g} s; give material.relaxation_time [s] or a coarser powder")
+        return self
+
     def build(self) -> "LayerEngine":
         return LayerEngine(self)
 
@@ -217,11 +256,15 @@ class LayerEngine:
         self.solution = simulate(self.params, scenario.simulation.duration, rtol=scenario.simulation.rtol)
         dt = scenario.simulation.sample_interval or self.params.period_l / 400.0
         end = self.solution.end_time
-        n = int(math.floor(end / dt * (1.0 + 1e-12)))
-        if n > 10_000_000:
+        n = end / dt * (1.0 + 1e-12)
+        if not n <= 10_000_000:
             raise ScenarioError(
-                f"simulation.sample_interval: {dt:g} s gives {n} samples over {end:g} s; at most 1e7 are allowed"
+                f"simulation.sample_interval: {dt:g} s gives {n:.4g} samples over {end:g} s; at most 1e7 are allowed"
             )
+        n = int(math.floor(n))
+        per = 8 * (len(self.RECORD_KEYS) + 4)
+        limits.check_memory("simulation.sample_interval", (n + 1) * per,
+                            f"{n + 1} output samples x {len(self.RECORD_KEYS)} columns (~{per} B per sample)")
         times = np.arange(n + 1) * dt
         if end - times[-1] > 1e-12 * max(end, dt):
             times = np.append(times, end)
