@@ -55,6 +55,7 @@ from pydantic import Field, model_validator
 from ..dem.bonds import BondParams, bonded_simulation, find_bond_pairs
 from ..dem.state import Material, Particles
 from ..dem.walls import CylinderWall, PlaneWall
+from .. import limits
 from ..engine import SimulationClock
 from ..errors import ScenarioError
 from ..scenario import Model, RunSettings
@@ -64,24 +65,31 @@ from . import specimen as spm
 class SpecimenSpec(Model):
     n_micro: int = Field(1500, ge=10, le=10_000_000, description="number of micro-particles (grains) [-]")
     porosity: float = Field(0.7, gt=0.0, lt=0.95, description="final porosity of the micro-particles in the cylinder [-]")
-    macro_diameter: float = Field(2.5e-3, gt=0.0, description="macro-void diameter phi_m [m] (2.5e-3: kappa 2; 6.13e-3: kappa 5)")
-    n_macro: int | None = Field(None, ge=0, description="number of macro-voids; None: the largest with residual stress < residual_limit")
+    macro_diameter: float = Field(2.5e-3, gt=0.0, le=1.0, description="macro-void diameter phi_m [m] (2.5e-3: kappa 2; 6.13e-3: kappa 5)")
+    n_macro: int | None = Field(None, ge=0, le=1_000_000, description="number of macro-voids; None: the largest with "
+                                                                      "residual stress < residual_limit")
     residual_limit: float = Field(1e3, gt=0.0, description="residual boundary stress limit of the macro-void count rule [Pa]")
     pack_porosity_start: float = Field(0.40, gt=0.2, lt=0.9, description="packing porosity (micro + macro) of the first count tried [-]")
     count_step: float = Field(0.1, gt=0.0, lt=1.0, description="decrement of the count per trial, fraction of the first count [-]")
-    d_min: float = Field(spm.D_MIN, gt=0.0, description="smallest micro diameter [m]")
-    d_max: float = Field(spm.D_MAX, gt=0.0, description="largest micro diameter [m]")
-    grow_steps: int = Field(8000, ge=100, description="radius-expansion steps [-]")
+    d_min: float = Field(spm.D_MIN, gt=0.0, le=1.0, description="smallest micro diameter [m]")
+    d_max: float = Field(spm.D_MAX, gt=0.0, le=1.0, description="largest micro diameter [m]")
+    grow_steps: int = Field(8000, ge=100, le=10_000_000, description="radius-expansion steps [-]")
+
+    @model_validator(mode="after")
+    def _sizes(self):
+        if self.d_max < self.d_min:
+            raise ValueError(f"specimen.d_max: must be >= d_min (got {self.d_max} < {self.d_min}) [m]")
+        return self
 
 
 class MaterialSpec(Model):
     kn: float = Field(4e6, gt=0.0, description="particle normal stiffness k_n^p [N/m] (Table I)")
     ks: float = Field(2e6, gt=0.0, description="particle shear stiffness k_s^p [N/m]")
-    friction: float = Field(0.5, ge=0.0, description="inter-particle friction mu^p [-]")
+    friction: float = Field(0.5, ge=0.0, le=2.0, description="inter-particle friction mu^p [-] (Table I: 0.5; at most 2)")
     density: float = Field(2650.0, gt=0.0, description="grain density [kg/m3]")
     wall_kn: float = Field(4e8, gt=0.0, description="wall normal stiffness k_n^w [N/m]")
     wall_ks: float = Field(2e8, gt=0.0, description="wall shear stiffness k_s^w [N/m]")
-    wall_friction: float = Field(0.0, ge=0.0, description="wall friction mu^w [-]")
+    wall_friction: float = Field(0.0, ge=0.0, le=2.0, description="wall friction mu^w [-] (Table I: 0; at most 2)")
 
 
 class BondSpec(Model):
@@ -117,7 +125,7 @@ class LoadingSpec(Model):
     local_damping: float = Field(0.0, ge=0.0, lt=1.0, description="Cundall's local damping delta [-]")
     viscous_damping: float = Field(0.0, ge=0.0, lt=1.0, description="beta_n = beta_s, fraction of critical [-]")
     dt_safety: float = Field(0.5, gt=0.0, le=1.0, description="time step over the bonded critical one sqrt(m / sum k) (leapfrog limit ~1.4) [-]")
-    density_scaling: float = Field(1.0, ge=1.0, description="mass scaling s (quasi-static acceleration; 1 = none): grain density x s, "
+    density_scaling: float = Field(1.0, ge=1.0, le=1e8, description="mass scaling s (quasi-static acceleration; 1 = none): grain density x s, "
                                    "dt x sqrt(s); without rate-dependent laws the same run as s = 1 at sqrt(s) x strain_rate "
                                    "(validation/bonded_oedometer.md section 6) [-]")
     ramp_strain: float = Field(0.0, ge=0.0, lt=0.9, description="nominal strain over which the platen velocity rises from 0 to "
@@ -179,7 +187,52 @@ class BondedScenario(Model):
     bonds: BondSpec = Field(default_factory=BondSpec)
     loading: LoadingSpec = Field(default_factory=LoadingSpec)
 
+    def time_step_bound(self) -> float:
+        """An upper bound of the time step [s]: dt_safety x sqrt(s) x sqrt(m / k) of the
+        heaviest grain on a single particle spring (the bonded critical step counts every
+        bond and contact spring, so it is shorter), times 10 for margin."""
+        sp, m, ld = self.specimen, self.material, self.loading
+        mass = m.density * 4.0 / 3.0 * math.pi * (0.5 * sp.d_max) * (0.5 * sp.d_max) * (0.5 * sp.d_max)
+        return 10.0 * ld.dt_safety * math.sqrt(ld.density_scaling) * math.sqrt(mass / min(m.kn, m.ks))
+
+    @model_validator(mode="after")
+    def _reasonable_steps(self):
+        try:
+            problem = self._steps_problem()
+        except ArithmeticError:  # an estimate out of float range: the engine checks the exact count
+            problem = None
+        if problem:
+            raise ValueError(problem)
+        return self
+
+    def _steps_problem(self) -> str | None:
+        ld = self.loading
+        if ld.dt_safety < limits.MIN_DT_FRACTION:
+            return (f"loading.dt_safety: {ld.dt_safety:g} is below {limits.MIN_DT_FRACTION:g} of the critical "
+                    f"step; the test could not end (typically 0.5)")
+        dt = self.time_step_bound()
+        t = (ld.final_strain + ld.ramp_strain) / ld.strain_rate
+        m, sp = self.material, self.specimen
+        msg = limits.steps_error(
+            "loading.strain_rate", t / dt,
+            f"loading.final_strain = {ld.final_strain:g} (+ loading.ramp_strain) at loading.strain_rate = "
+            f"{ld.strain_rate:g} 1/s takes {t:.3g} s, in steps of at most {dt:.3g} s: loading.dt_safety = "
+            f"{ld.dt_safety:g} x sqrt(loading.density_scaling = {ld.density_scaling:g}) x sqrt(m/k) of specimen.d_max = "
+            f"{sp.d_max:g} m, material.density = {m.density:g} kg/m3, material.kn = {m.kn:g} N/m, material.ks = "
+            f"{m.ks:g} N/m", hint="raise loading.strain_rate or density_scaling")
+        if msg:
+            return msg
+        return None
+
+    def preflight(self) -> None:
+        """Before the specimen is generated: the memory of the grains and bonds."""
+        n = self.specimen.n_micro
+        per = limits.BYTES_PER_BONDED_PARTICLE
+        limits.check_memory("specimen.n_micro", n * per, f"{n} grains with their bonds x ~{limits.format_bytes(per)}",
+                            hint="lower specimen.n_micro")
+
     def build(self) -> "BondedEngine":
+        self.preflight()
         return BondedEngine(self)
 
 
@@ -230,7 +283,10 @@ class BondedEngine(SimulationClock):
                                                  local_damping=ld.local_damping, max_overlap=ld.max_overlap)
         self.c_std, self.c_mech = spm.coordination_numbers(self.bonds._idx, p.n)
         # a ramp of mean velocity v/2 over 2 ramp_strain / strain_rate delays the end by ramp_strain / strain_rate
-        self._end_steps = int(math.ceil((ld.final_strain + ld.ramp_strain) / (ld.strain_rate * self.sim.dt) - 1e-9))
+        steps = (ld.final_strain + ld.ramp_strain) / (ld.strain_rate * self.sim.dt)
+        limits.check_steps("loading.strain_rate", steps, f"final_strain {ld.final_strain:g} at {ld.strain_rate:g} 1/s "
+                           f"and dt = {self.sim.dt:.3g} s", hint="raise loading.strain_rate or density_scaling")
+        self._end_steps = int(math.ceil(steps - 1e-9))
         self._rows: list[tuple[float, ...]] = []
 
     # ----------------------------------------------------------------- contract
