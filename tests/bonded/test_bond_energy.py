@@ -300,40 +300,53 @@ def test_bonded_oedometer_balance_closes(model, bonds):
     platen at 10/s): over 5000 steps (0.5 % strain; bonds break, DPB bonds damage) the
     balance kinetic + elastic (contacts, walls, bonds) + dissipated (local damping,
     friction, bond breakage and damage) - work of the platen, sampled every 10 steps, stays
-    within 3e-3 of the work done (measured 1.4e-3 SPB, 1.8e-3 DPB).  The residual is the
-    engine's own first-order terms: the platen's work is summed as F_n . u dt with the
-    force at the start of the step, half a step ahead of the elastic energies of x_n;
-    adding back 1/2 F_n . u dt (as ``_balance_series`` does for gravity) halves it
-    (measured 6.8e-4, 9.2e-4: tolerance 1.5e-3); the rest is the local damping and
-    friction evaluated at the integrator's stages (tests/dem/test_conservation.py: about 1 %
-    there).  The bond terms (stored change + released + damage; 2.3e-2 and 5.2e-2 of the
-    work) are more than 10 x the tolerance, so leaving any of them out fails.  The record
-    row carries them."""
+    within a small fraction of the work done.  The residual is the engine's own first-order
+    terms: the platen's work is summed as F_n . u dt with the force at the start of the
+    step, half a step ahead of the elastic energies of x_n (adding back 1/2 F_n . u dt, as
+    ``_balance_series`` does for gravity, halves it), and the local damping, friction and
+    each breakage are booked at the integrator's stages (tests/dem/test_conservation.py:
+    about 1 % there).
+
+    The run is chaotic: the kernels' FMA contraction and vector width differ between CPUs,
+    and the trajectory with them (2 to 5 bonds broken).  The residual follows the
+    trajectory, so the tolerances are twice the largest residual measured over builds,
+    not one machine's value.  Measured (uncorrected / corrected, of the work), SPB and
+    DPB: 1.4e-3 / 6.8e-4 and 1.8e-3 / 9.2e-4 on the Intel machine that wrote the test;
+    AMD EPYC host build 3.3e-3 / 1.7e-3 and 3.1e-3 / 1.8e-3; ``NUMBA_CPU_NAME=generic``
+    2.5e-3 / 1.7e-3 and 2.4e-3 / 1.3e-3: tolerances 7e-3 and 3.5e-3.  The bond terms
+    (stored change + released + damage; 4.7e-2 to 1.3e-1 of the work) are what the test
+    guards: the balance without them must miss by more than 5 x the tolerance, and each of
+    breakage (SPB) and damage (DPB) alone must exceed the tolerance.  The record row
+    carries them."""
     eng = _oedometer(model, **bonds)
     sim = eng.sim
 
     def corrected(e):  # platen work up to x_n (sim._wvel: the velocities the integrator used)
         return e["balance"] - 0.5 * sim.dt * float((sim.wall_force * sim._wvel).sum())
 
+    def without_bonds(e):  # the balance as it would read if the bond terms were left out
+        return corrected(e) - e["elastic_bond"] - e["dissipated_bond"]
+
     eng.advance(1)
     e0 = sim.energy()
-    c0 = corrected(e0)
-    dev = cdev = 0.0
+    c0, n0 = corrected(e0), without_bonds(e0)
+    dev = cdev = ndev = 0.0
     for _ in range(500):
         eng.advance(10)
         e = sim.energy()
         dev = max(dev, abs(e["balance"] - e0["balance"]))
         cdev = max(cdev, abs(corrected(e) - c0))
+        ndev = max(ndev, abs(without_bonds(e) - n0))
     assert e["work"] > 0.0
-    assert dev <= 3e-3 * e["work"]
-    tol = 1.5e-3 * e["work"]
+    assert dev <= 7e-3 * e["work"]
+    tol = 3.5e-3 * e["work"]
     assert cdev <= tol
-    assert e["dissipated_bond"] + abs(e["elastic_bond"] - e0["elastic_bond"]) > 10 * tol
+    assert ndev > 5 * tol
     assert e["dissipated_bond_breakage"] > 0.0 and eng.bonds.counts()["broken"] > 0
     if model == "dpb":
-        assert e["dissipated_bond_damage"] > 10 * tol
+        assert e["dissipated_bond_damage"] > tol
     else:
-        assert e["dissipated_bond_breakage"] > 10 * tol and e["elastic_bond_contact"] > 0.0
+        assert e["dissipated_bond_breakage"] > tol and e["elastic_bond_contact"] > 0.0
     assert e["elastic"] == pytest.approx(e["elastic_normal"] + e["elastic_tangential"] + e["elastic_wall"] + e["elastic_bond"], rel=1e-12)
     row = eng.record()
     assert row["bond_elastic_energy"] == e["elastic_bond"] and row["bond_dissipated_energy"] == e["dissipated_bond"]
