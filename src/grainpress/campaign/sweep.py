@@ -58,8 +58,10 @@ from typing import Any
 import numpy as np
 from pydantic import Field, ValidationError, field_validator, model_validator
 
+from .. import limits
 from ..errors import GrainpressError, ScenarioError
-from ..scenario import KINDS, Model, format_validation_error, normalized, scenario_from_dict
+from ..paths import write_root as _write_root
+from ..scenario import KINDS, Model, Name, format_validation_error, normalized, preflight, scenario_from_dict
 
 _GRID = ("values", "linspace", "logspace")
 _RANDOM = ("uniform", "loguniform", "integers", "choice")
@@ -68,9 +70,11 @@ _RANDOM = ("uniform", "loguniform", "integers", "choice")
 class CampaignSettings(Model):
     """The ``[campaign]`` table."""
 
-    name: str = Field("campaign", min_length=1, max_length=200, description="name of the campaign")
-    output: str = Field("", description="directory of the run directories, relative to the campaign file; "
-                                        "default runs/<name>")
+    name: Name = Field("campaign", description="name of the campaign (default output runs/<name>): no path separators, "
+                                              "'..' or control characters")
+    output: str = Field("", max_length=4096, description="directory of the run directories, relative to the campaign "
+                                                         "file; default runs/<name>; it must lie below the campaign "
+                                                         "file's directory, the current directory or --write-root")
     repeats: int = Field(1, ge=1, le=100_000, description="independent seeds per design point")
     seed: int = Field(0, ge=0, le=2**63 - 1, description="root entropy of numpy.random.SeedSequence")
     samples: int = Field(1, ge=1, le=1_000_000, description="random draws of the random parameters")
@@ -95,8 +99,10 @@ class ParameterSpec(Model):
             raise ValueError(f"give exactly one of {', '.join(_GRID + _RANDOM)} (got {', '.join(given) or 'none'})")
         for key in ("linspace", "logspace"):
             v = getattr(self, key)
-            if v is not None and v[2] < 1:
-                raise ValueError(f"{key}: num must be >= 1")
+            if v is not None and not 1 <= v[2] <= limits.MAX_CAMPAIGN_RUNS:
+                raise ValueError(f"{key}: num must be between 1 and {limits.MAX_CAMPAIGN_RUNS} (got {v[2]})")
+        if self.logspace is not None and max(abs(self.logspace[0]), abs(self.logspace[1])) > 300:
+            raise ValueError("logspace: the exponents must lie within -300..300 (10^x must be a finite float)")
         for key in ("uniform", "loguniform", "integers"):
             v = getattr(self, key)
             if v is not None and v[0] > v[1]:
@@ -108,6 +114,12 @@ class ParameterSpec(Model):
     @property
     def random(self) -> bool:
         return any(getattr(self, k) is not None for k in _RANDOM)
+
+    def grid_size(self) -> int:
+        """Number of grid values, without computing them."""
+        if self.values is not None:
+            return len(self.values)
+        return int((self.linspace or self.logspace)[2])
 
     def grid_values(self) -> list[Any]:
         if self.values is not None:
@@ -146,46 +158,70 @@ class CampaignFile(Model):
 class Campaign:
     """A parsed campaign: the settings, the base scenario dict, the planned runs."""
 
-    def __init__(self, spec: CampaignFile, base: dict[str, Any], root: Path, source: str, text: str | None = None):
+    def __init__(self, spec: CampaignFile, base: dict[str, Any], root: Path, source: str, text: str | None = None,
+                 write_root: str | Path | None = None):
+        root = Path(root)
         self.spec, self.base, self.root, self.source, self.text = spec, base, root, source, text
         self.settings = spec.campaign
+        self.write_root = None if write_root is None else Path(write_root)
         out = self.settings.output or f"runs/{self.settings.name}"
         self.output = Path(os.path.normpath(root / out)) if not Path(out).is_absolute() else Path(out)
+        roots = [Path(root), Path.cwd()] + ([self.write_root] if self.write_root is not None else [])
+        if not any(_below(self.output, r) for r in roots):
+            raise ScenarioError(
+                f"{source}: campaign.output: {out!r} resolves to {os.path.realpath(self.output)}, outside the campaign "
+                f"file's directory ({os.path.realpath(root)}) and the current directory ({os.getcwd()}); give a path "
+                f"below one of them, or name its root with --write-root")
 
 
-def load_campaign(path: str | Path) -> Campaign:
-    """Read and validate a campaign file (ScenarioError naming the field otherwise)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(f"campaign file {str(path)!r} does not exist or is not a file")
-    text = path.read_text(encoding="utf-8")
+def _below(path: Path, root: Path) -> bool:
+    real_root, real = os.path.realpath(root), os.path.realpath(path)
     try:
-        data = tomllib.loads(text)
+        return os.path.commonpath([real_root, real]) == real_root
+    except ValueError:
+        return False
+
+
+def _read_toml(path: Path, what: str) -> tuple[dict[str, Any], str]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}); a {what} is a TOML file") from None
+    except OSError as exc:
+        raise ScenarioError(f"{what} {str(path)!r} cannot be read ({exc.strerror or exc})") from None
+    try:
+        return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:
         where = f", after line {len(text.splitlines())}" if "end of document" in str(exc) else ""
         raise ScenarioError(f"{path}: TOML syntax error: {exc}{where}") from None
-    return campaign_from_dict(data, root=path.parent, source=str(path), text=text)
+
+
+def load_campaign(path: str | Path, write_root: str | Path | None = None) -> Campaign:
+    """Read and validate a campaign file (ScenarioError naming the field otherwise).
+
+    ``write_root``: a directory named on the command line under which ``campaign.output``
+    may also lie (besides the campaign file's directory and the current directory)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"campaign file {str(path)!r} does not exist or is not a file")
+    data, text = _read_toml(path, "campaign file")
+    return campaign_from_dict(data, root=path.parent, source=str(path), text=text, write_root=write_root)
 
 
 def campaign_from_dict(data: dict[str, Any], root: Path = Path("."), source: str = "campaign",
-                       text: str | None = None) -> Campaign:
+                       text: str | None = None, write_root: str | Path | None = None) -> Campaign:
     try:
         spec = CampaignFile.model_validate(data)
     except ValidationError as err:
-        raise ScenarioError(format_validation_error(err, source)) from None
+        raise ScenarioError(format_validation_error(err, source, CampaignFile)) from None
     if isinstance(spec.base, str):
         base_path = root / spec.base
         if not base_path.is_file():
-            raise ScenarioError(f"{source}: base: scenario file {str(base_path)!r} does not exist")
-        base_text = base_path.read_text(encoding="utf-8")
-        try:
-            base = tomllib.loads(base_text)
-        except tomllib.TOMLDecodeError as exc:
-            where = f", after line {len(base_text.splitlines())}" if "end of document" in str(exc) else ""
-            raise ScenarioError(f"{base_path}: TOML syntax error: {exc}{where}") from None
+            raise ScenarioError(f"{source}: base: scenario file {str(base_path)!r} does not exist or is not a file")
+        base, _ = _read_toml(base_path, "base scenario")
     else:
         base = copy.deepcopy(spec.base)
-    return Campaign(spec, base, root, source, text)
+    return Campaign(spec, base, root, source, text, write_root=write_root)
 
 
 def set_path(data: dict[str, Any], dotted: str, value: Any) -> None:
@@ -217,6 +253,7 @@ def plan_runs(campaign: Campaign) -> list[dict[str, Any]]:
     """
     s = campaign.settings
     params = {k: (ParameterSpec(values=v) if isinstance(v, list) else v) for k, v in campaign.spec.parameters.items()}
+    _check_plan_size(campaign, params)
     grid = {k: p.grid_values() for k, p in params.items() if not p.random}
     rand = {k: p for k, p in params.items() if p.random}
     design_ss, repeat_ss = np.random.SeedSequence(s.seed).spawn(2)
@@ -234,7 +271,8 @@ def plan_runs(campaign: Campaign) -> list[dict[str, Any]]:
             if "run.seed" not in values:
                 set_path(data, "run.seed", seed)
             label = ", ".join(f"{k}={v!r}" for k, v in values.items()) or "base"
-            model = scenario_from_dict(data, source=f"{campaign.source}: run ({label}, repeat {repeat})")
+            model = scenario_from_dict(data, source=f"{campaign.source}: run ({label}, repeat {repeat})",
+                                       confine_paths=True)
             scenario = normalized(model)
             rid = run_id(scenario)
             if "run.name" not in values:
@@ -247,10 +285,43 @@ def plan_runs(campaign: Campaign) -> list[dict[str, Any]]:
     return planned
 
 
+def _check_plan_size(campaign: Campaign, params: dict[str, ParameterSpec]) -> None:
+    """Refuse, before any value is computed, a plan with more than MAX_CAMPAIGN_RUNS runs or
+    more memory than available (the message names the largest grid axis)."""
+    s = campaign.settings
+    sizes = {k: p.grid_size() for k, p in params.items() if not p.random}
+    n = len(campaign.spec.points or [{}]) * math.prod(sizes.values()) * (s.samples if any(
+        p.random for p in params.values()) else 1) * s.repeats
+    if n <= 1:
+        return
+    axis = max(sizes, key=sizes.get) if sizes else None
+    field = f"parameters.{axis}" if axis and sizes[axis] > 1 else "campaign.repeats"
+    how = " x ".join([f"{len(campaign.spec.points)} points"] * bool(campaign.spec.points)
+                     + [f"{v} ({k})" for k, v in sizes.items()] + [f"{s.samples} samples"] * (s.samples > 1)
+                     + [f"{s.repeats} repeats"] * (s.repeats > 1))
+    if n > limits.MAX_CAMPAIGN_RUNS:
+        raise ScenarioError(f"{campaign.source}: {field}: the campaign plans {n:.4g} runs ({how}); at most "
+                            f"{limits.MAX_CAMPAIGN_RUNS} runs are allowed")
+    try:
+        limits.check_memory(field, n * limits.BYTES_PER_PLANNED_RUN,
+                            f"the plan of {n} runs ({how}) x ~{limits.format_bytes(limits.BYTES_PER_PLANNED_RUN)}")
+    except ScenarioError as exc:
+        raise ScenarioError(f"{campaign.source}: {exc}") from None
+
+
 # the worker side ---------------------------------------------------------------------------
 def execute_run(scenario: dict[str, Any], run_dir: str, kinds: dict[str, str],
-                default_threads: int | None = None) -> dict[str, Any]:
-    """Run (or resume, or skip) one run on a worker; return its small summary row."""
+                default_threads: int | None = None, write_root: str | None = None) -> dict[str, Any]:
+    """Run (or resume, or skip) one run on a worker; return its small summary row.
+
+    The files the scenario writes (save stages, exports) go under ``write_root`` when
+    given (--write-root), else under the run directory."""
+    with _write_root(write_root or run_dir):
+        return _execute_run(scenario, run_dir, kinds, default_threads)
+
+
+def _execute_run(scenario: dict[str, Any], run_dir: str, kinds: dict[str, str],
+                 default_threads: int | None = None) -> dict[str, Any]:
     from ..io.rundir import RunDir
     from .. import runner
 
@@ -355,6 +426,15 @@ def sweep(campaign: Campaign | str | Path, *, scheduler: str | None = None, work
     if not isinstance(campaign, Campaign):
         campaign = load_campaign(campaign)
     plans = plan_runs(campaign)
+    root = None if campaign.write_root is None else str(campaign.write_root)
+    for plan in plans:  # files, memory, step counts: refused before anything is submitted
+        with _write_root(root or plan["run_dir"]):
+            try:
+                preflight(scenario_from_dict(plan["scenario"]))
+            except ScenarioError as exc:
+                label = ", ".join(f"{k}={v!r}" for k, v in plan["parameters"].items()) or "base"
+                raise ScenarioError(f"{campaign.source}: run {plan['run_id']} ({label}, repeat {plan['repeat']}): "
+                                    f"{exc}") from None
     out = campaign.output
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -385,7 +465,7 @@ def sweep(campaign: Campaign | str | Path, *, scheduler: str | None = None, work
             kinds = dict(KINDS)
             futures = {}
             for plan in todo:
-                fut = client.submit(execute_run, plan["scenario"], plan["run_dir"], kinds, default_threads,
+                fut = client.submit(execute_run, plan["scenario"], plan["run_dir"], kinds, default_threads, root,
                                     key=f"grainpress-run-{plan['run_id']}", pure=False,
                                     retries=campaign.settings.retries)
                 futures[fut] = plan
