@@ -5,6 +5,8 @@
     grainpress run [FILE] [-o RUN_DIR] [--force]      run a scenario (default: the embedded one)
     grainpress resume RUN_DIR [--restart]            continue from the newest checkpoint
     grainpress sweep CAMPAIGN.toml [--scheduler ADDRESS] [--workers N] [-o DIR]
+        (run, resume, sweep: --write-root DIR puts the files a scenario writes, save stages
+        and specimen.export, under DIR instead of the run directory)
     grainpress report RUN_DIR                        (re)write report.md and its figures
     grainpress export RUN_DIR --format vtk|csv|xyzr|lammps [-o DIR]
     grainpress check [CASE ...]                      few-second regression set vs stored values
@@ -71,36 +73,42 @@ def _exit_code(result, quiet: bool = False) -> int:
 
 def cmd_run(args) -> int:
     from . import runner
-    from .scenario import normalized
+    from .paths import write_root
+    from .scenario import normalized, preflight
 
     model, text = _read_scenario(args.file)
+    run_dir = Path(args.output) if args.output else Path("runs") / model.run.name
     if args.validate_only:
+        with write_root(args.write_root or run_dir):
+            preflight(model)
         print(json.dumps(normalized(model), indent=2))
         return 0
-    run_dir = Path(args.output) if args.output else Path("runs") / model.run.name
     progress = runner.Progress(model.run.name) if not args.quiet else None
-    result = runner.run(model, run_dir, force=args.force, source_text=text, progress=progress,
-                        keep_checkpoints=args.keep_checkpoints, max_steps=args.max_steps,
-                        max_wall_seconds=args.max_wall_seconds)
+    with write_root(args.write_root or run_dir):
+        result = runner.run(model, run_dir, force=args.force, source_text=text, progress=progress,
+                            keep_checkpoints=args.keep_checkpoints, max_steps=args.max_steps,
+                            max_wall_seconds=args.max_wall_seconds)
     return _exit_code(result, args.quiet)
 
 
 def cmd_resume(args) -> int:
     from . import runner
     from .io.rundir import RunDir
+    from .paths import write_root
 
     rd = RunDir(args.run_dir)
     name = (rd.metadata().get("name") if rd.is_run() else None) or rd.path.name
     progress = runner.Progress(name) if not args.quiet else None
-    result = runner.resume(args.run_dir, progress=progress, keep_checkpoints=args.keep_checkpoints,
-                           max_steps=args.max_steps, max_wall_seconds=args.max_wall_seconds, restart=args.restart)
+    with write_root(args.write_root or args.run_dir):
+        result = runner.resume(args.run_dir, progress=progress, keep_checkpoints=args.keep_checkpoints,
+                               max_steps=args.max_steps, max_wall_seconds=args.max_wall_seconds, restart=args.restart)
     return _exit_code(result, args.quiet)
 
 
 def cmd_sweep(args) -> int:
     from .campaign.sweep import load_campaign, sweep
 
-    campaign = load_campaign(args.campaign)
+    campaign = load_campaign(args.campaign, write_root=args.write_root)
     if args.output:  # -o: the run directories go there, whatever the campaign file says
         campaign.output = Path(args.output)
     rows = sweep(campaign, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
@@ -108,9 +116,11 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_report(args) -> int:
+    from .paths import write_root
     from .runner import rewrite_report
 
-    print(rewrite_report(args.run_dir))
+    with write_root(args.run_dir):  # rebuilding the engine writes nothing outside the run directory
+        print(rewrite_report(args.run_dir))
     return 0
 
 
@@ -170,17 +180,49 @@ def cmd_check(args) -> int:
     return 0 if all(r.passed for r in results) else 1
 
 
+def _number_type(kind: type, low: float, low_ok: bool = True, what: str = ""):
+    """An argparse type: ``kind`` (int or float) >= low (or > low), finite; the message
+    says what is allowed."""
+    bound = f">= {low}" if low_ok else f"> {low}"
+    noun = "an integer" if kind is int else "a number"
+
+    def convert(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {noun}; give {noun} {bound}{what}") from None
+        if value != value or value in (float("inf"), float("-inf")) or (value < low if low_ok else value <= low):
+            raise argparse.ArgumentTypeError(f"{text} is not allowed; give {noun} {bound}{what}")
+        return value
+
+    convert.__name__ = f"{kind.__name__} {bound}"
+    return convert
+
+
+def _directory_text(text: str) -> str:
+    from .paths import control_character
+
+    if not text or control_character(text) is not None:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a directory name (empty or with control characters)")
+    return text
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="grainpress", description="A numerical laboratory for granular compaction.")
     parser.add_argument("--version", action="version", version=f"grainpress {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def limits(p):
-        p.add_argument("--max-steps", type=int, default=None, help="stop (with a checkpoint) after this many steps")
-        p.add_argument("--max-wall-seconds", type=float, default=None,
-                       help="stop (with a checkpoint) after this much wall time, e.g. before a batch job's limit")
-        p.add_argument("--keep-checkpoints", type=int, default=3, metavar="K",
-                       help="keep the newest K checkpoints (default 3)")
+        p.add_argument("--max-steps", type=_number_type(int, 1, what=" (steps)"), default=None, metavar="N",
+                       help="stop (with a checkpoint) after this many steps (>= 1)")
+        p.add_argument("--max-wall-seconds", type=_number_type(float, 0, low_ok=False, what=" (seconds)"), default=None,
+                       metavar="S", help="stop (with a checkpoint) after this much wall time, e.g. before a batch "
+                                         "job's limit (> 0)")
+        p.add_argument("--keep-checkpoints", type=_number_type(int, 1, what=" (checkpoints)"), default=3, metavar="K",
+                       help="keep the newest K checkpoints (default 3, at least 1)")
+        p.add_argument("--write-root", type=_directory_text, default=None, metavar="DIR",
+                       help="directory under which the files a scenario writes (save stages, specimen.export) go "
+                            "(default: the run directory)")
         p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 
     p = sub.add_parser("run", help="run a scenario file (default: the embedded default scenario)")
@@ -203,7 +245,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="ADDRESS", help="address of a running Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("-o", "--output", metavar="DIR", help="directory of the run directories (default: the campaign's "
                                                        "output, else runs/<name> in the current directory)")
-    p.add_argument("--workers", type=int, metavar="N", help="workers of the local cluster (default: one per core)")
+    p.add_argument("--workers", type=_number_type(int, 1, what=" (workers)"), metavar="N",
+                   help="workers of the local cluster (default: one per core)")
+    p.add_argument("--write-root", type=_directory_text, default=None, metavar="DIR",
+                   help="directory under which the runs' written files (save stages, exports) go, instead of each "
+                        "run directory; campaign.output may also lie below it")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_sweep)
 
@@ -216,7 +262,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--format", required=True, choices=["vtk", "csv", "xyzr", "lammps"])
     p.add_argument("-o", "--output", metavar="DIR", help="output directory (default: RUN_DIR/export/FORMAT, "
                                                          "RUN_DIR/vtk for vtk)")
-    p.add_argument("--step", type=int, default=None, help="only the snapshot of this step")
+    p.add_argument("--step", type=_number_type(int, 0, what=" (a step number)"), default=None,
+                   help="only the snapshot of this step")
     p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("check", help="run the few-second regression set against stored reference values")
