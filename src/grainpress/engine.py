@@ -107,10 +107,27 @@ class Engine(Protocol):
     def figures(self, run_dir: Path) -> list[Path]:
         """Write the protocol's standard PNG figures into ``run_dir``; return their paths."""
 
+    # optional, read by the runner:
+    #   progress: float      fraction done, 0..1 (progress bar, ETA); else total_steps: int
+    #   threads_used: int    threads the kernels run on (metadata.json)
+
 
 class SimulationClock:
-    """``step`` and ``time`` of an engine that drives one DEM simulation ``self.sim``
-    (shared by the dem, lab and bonded engines)."""
+    """``step``, ``time`` and ``threads_used`` of an engine that drives one DEM simulation
+    ``self.sim`` (shared by the dem, lab and bonded engines)."""
+
+    @property
+    def threads_used(self) -> int:
+        """Threads of the contact kernels: 1 below the simulation's parallel threshold (the
+        one-thread path, whatever numba allows), else the engine's ``threads`` capped by
+        ``NUMBA_NUM_THREADS``."""
+        import numba
+
+        sim = self.sim
+        if sim.particles.n < sim.parallel_threshold:
+            return 1
+        want = getattr(self, "threads", None) or sim.threads or numba.get_num_threads()
+        return max(1, min(int(want), int(numba.config.NUMBA_NUM_THREADS)))
 
     @property
     def step(self) -> int:
