@@ -51,13 +51,21 @@ triaxial ramp) and ``integral_periods`` (PI integral time, in servo time constan
 :mod:`grainpress.protocols.loading` for both laws.
 
 Every stage tracks the inertial number ``I = eps_dot d sqrt(rho / p)`` with the
-*scaled* density and warns (summary ``warnings``, Python ``warnings``) when ``I > 1e-3``.
+*scaled* density and warns (summary ``warnings``, a warning on the ``grainpress.lab``
+logger) when ``I > 1e-3``.  A consolidation is judged on the part where the specimen
+carries load, from the mean stress reaching half the target pressure on: before that a
+loose specimen (a cloud) has no contact network to be quasi-static about, and its
+collapse is dynamic by design (``I -> inf`` as ``p -> 0``); that part is reported as a
+note, ``consolidate:<I under load> (<I before>, loose)`` in the summary's
+``stage_max_inertial_number``.  The summary's peak is the largest axial stress of the
+shear stages when the test goes on to larger strains at a lower stress; otherwise
+``peak_reached`` is false and the ``*_at_peak`` values are null (``max_axial_stress_pa``
+is there either way).
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 import zipfile
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
@@ -73,9 +81,15 @@ from ..engine import SimulationClock
 from ..errors import ScenarioError
 from ..paths import active_write_root, check_state_file, load_npz, output_path, read_xyzr_checked
 from ..scenario import InputPath, Model, OutputPath, RunSettings
+from ..log import get_logger
 from . import loading as ld
 
+log = get_logger("lab")
 QUASI_STATIC_I = 1e-3
+#: a consolidation's inertial number counts from the mean stress reaching this fraction of its pressure
+LOADED_FRACTION = 0.5
+#: the test must go on this far in axial strain past the largest stress for it to be a peak
+PEAK_STRAIN_MARGIN = 1e-3
 #: the largest interparticle friction angle accepted [rad]: 60 deg (mu = tan 60 = 1.73)
 FRICTION_ANGLE_MAX = math.radians(60.0)
 #: arrays a state file of a save stage holds (besides the simulation's other arrays)
@@ -438,6 +452,7 @@ class LabEngine(SimulationClock):
         self.stage_inertials: list[str] = []
         self.warnings: list[str] = []
         self.stage_max_inertial = 0.0
+        self.stage_max_loose_inertial = 0.0  # consolidation: before the specimen carries load
         self.probe_results: list[list[float]] = []
         self._rows: list[list[float]] = []
         self._entered = False
@@ -464,6 +479,54 @@ class LabEngine(SimulationClock):
     @property
     def finished(self) -> bool:
         return self.stage_index >= len(self.stages)
+
+    def _stage_weight(self, k: int) -> float:
+        """Expected simulated duration of stage ``k`` [s], rough: a strain stage's strain
+        way over its rate; a consolidation 20% strain at its servo's top rate (the first,
+        from a loose specimen) or 2% (a later one); a probe its duration; a hold 1% strain."""
+        st = self.stages[k]
+        if st.type == "save":
+            return 0.0
+        if st.type in ("triaxial", "oedometer") and getattr(st, "axial_strain", None) is not None:
+            start = 0.0
+            for prev in reversed(self.stages[:k]):
+                if prev.type == "consolidate":
+                    break
+                if prev.type in ("triaxial", "oedometer") and getattr(prev, "axial_strain", None) is not None:
+                    start = prev.axial_strain
+                    break
+            return max(abs(st.axial_strain - start), 1e-4) / abs(st.strain_rate)
+        if st.type == "probe":
+            return st.duration if st.duration is not None else min(st.max_time, 0.01 / st.rate_max)
+        if st.type == "consolidate":
+            first = not any(s.type == "consolidate" for s in self.stages[:k])
+            return min(st.max_time, (0.2 if first else 0.02) / st.rate_max)
+        return min(st.max_time, 0.01 / st.rate_max)
+
+    @property
+    def progress(self) -> float:
+        """Fraction done for the progress bar and ETA: stages weighted by their expected
+        simulated durations (:meth:`_stage_weight`); within a strain stage its strain way,
+        within the others the simulated time over the expected duration (at most 95%)."""
+        if self.finished:
+            return 1.0
+        w = [self._stage_weight(k) for k in range(len(self.stages))]
+        total = sum(w)
+        if total <= 0:
+            return self.stage_index / len(self.stages)
+        k = self.stage_index
+        st = self.stages[k]
+        f = 0.0
+        if self._entered and w[k] > 0:
+            if st.type in ("triaxial", "oedometer") and getattr(st, "axial_strain", None) is not None:
+                ref = self.loading.ref_lengths
+                e0 = float((ref[2] - self.stage_len0[2]) / ref[2])
+                way = st.axial_strain - e0
+                f = (self.strains()[2] - e0) / way if abs(way) > 1e-12 else 1.0
+            else:
+                f = (self.sim.time - self.stage_start_time) / w[k]
+            f = min(max(f, 0.0), 0.95 if st.type not in ("triaxial", "oedometer") else 1.0)
+        return float(min((sum(w[:k]) + f * w[k]) / total, 0.999))
 
     # ---------------------------------------------------------------- observables
     def stresses(self) -> np.ndarray:
@@ -540,6 +603,7 @@ class LabEngine(SimulationClock):
         self.stage_sigma0 = self.stresses()
         self.stage_len0 = lo.geometry(sim)[0].copy()
         self.stage_max_inertial = 0.0
+        self.stage_max_loose_inertial = 0.0
         self.prev_lengths = self.stage_len0.copy()
         if st.type == "save":
             return
@@ -592,7 +656,11 @@ class LabEngine(SimulationClock):
         t = sim.time - self.stage_start_time
         if st.type == "save":
             return True
-        self.stage_max_inertial = max(self.stage_max_inertial, self.inertial())
+        inertial = self.inertial()
+        if st.type == "consolidate" and not self._carries_load(st):
+            self.stage_max_loose_inertial = max(self.stage_max_loose_inertial, inertial)
+        else:
+            self.stage_max_inertial = max(self.stage_max_inertial, inertial)
         L = self.loading.geometry(sim)[0].copy()
         creep = float(np.abs(L / self.prev_lengths - 1.0).max()) / (self.scenario.integration.check_every * sim.dt)
         self.prev_lengths = L
@@ -632,16 +700,32 @@ class LabEngine(SimulationClock):
             self.statuses.append("done")
         return done
 
+    def _carries_load(self, st) -> bool:
+        """A consolidation's specimen carries load once its mean stress is at least
+        ``LOADED_FRACTION`` of the target pressure."""
+        s = self.stresses()
+        pm = float(np.nanmean(s)) if np.any(np.isfinite(s)) else 0.0
+        return pm >= LOADED_FRACTION * st.pressure
+
     def _warn(self, msg: str) -> None:
         self.warnings.append(msg)
-        warnings.warn(msg, stacklevel=3)
+        log.warning("%s: %s", self.scenario.run.name, msg)
 
     def _leave(self, st) -> None:
         sim = self.sim
-        self.stage_inertials.append(f"{st.type}:{self.stage_max_inertial:.3g}")
+        entry = f"{st.type}:{self.stage_max_inertial:.3g}"
+        if st.type == "consolidate" and self.stage_max_loose_inertial > 0:
+            entry += f" ({self.stage_max_loose_inertial:.3g}, loose)"
+            if self.stage_max_loose_inertial > QUASI_STATIC_I:
+                log.info("%s: stage %d (consolidate): the loose specimen compacts dynamically (inertial number up to "
+                         "%.2g while the mean stress is below %g%% of %g Pa, by design); under load I <= %.2g",
+                         self.scenario.run.name, self.stage_index, self.stage_max_loose_inertial,
+                         100 * LOADED_FRACTION, st.pressure, self.stage_max_inertial)
+        self.stage_inertials.append(entry)
         if self.stage_max_inertial > QUASI_STATIC_I:
             self._warn(f"stage {self.stage_index} ({st.type}): inertial number up to {self.stage_max_inertial:.2g} > "
-                       f"{QUASI_STATIC_I:g}, not quasi-static (density scaling {self.sim_density_scaling():g})")
+                       f"{QUASI_STATIC_I:g}" + (" under load" if st.type == "consolidate" else "")
+                       + f", not quasi-static (density scaling {self.sim_density_scaling():g})")
         if st.type == "consolidate":
             self.last_pressure = st.pressure
             L, _ = self.loading.geometry(sim)
@@ -727,6 +811,7 @@ class LabEngine(SimulationClock):
             "lab.servo_integral": lo.integral.copy(), "lab.servo_reference": lo.reference.copy(),
             "lab.ref_volume": float(self.ref_volume), "lab.initial_porosity": float(self.initial_porosity),
             "lab.stage_max_inertial": float(self.stage_max_inertial),
+            "lab.stage_max_loose_inertial": float(self.stage_max_loose_inertial),
             "lab.statuses": "\n".join(self.statuses), "lab.stage_inertials": "\n".join(self.stage_inertials),
             "lab.warnings": "\n".join(self.warnings),
             "lab.probe_results": np.array(self.probe_results, float).reshape(-1, 6),
@@ -760,6 +845,7 @@ class LabEngine(SimulationClock):
         self.ref_volume = float(state["lab.ref_volume"])
         self.initial_porosity = float(state["lab.initial_porosity"])
         self.stage_max_inertial = float(state["lab.stage_max_inertial"])
+        self.stage_max_loose_inertial = float(state.get("lab.stage_max_loose_inertial", 0.0))
         self.statuses = [s for s in str(state["lab.statuses"]).split("\n") if s]
         self.stage_inertials = [s for s in str(state["lab.stage_inertials"]).split("\n") if s]
         self.warnings = [s for s in str(state["lab.warnings"]).split("\n") if s]
@@ -796,12 +882,20 @@ class LabEngine(SimulationClock):
         if r["time"].size:
             pk = peak(np.arange(r["sigma_z"].size, dtype=float), r["sigma_z"])
             i = pk["index"]
-            out.update(peak_axial_stress_pa=float(r["sigma_z"][i]), axial_strain_at_peak=float(r["eps_z"][i]),
-                       eta_at_peak=float(r["eta"][i]), max_inertial_number=float(np.nanmax(r["inertial_number"])))
-            sl = 0.5 * (r["sigma_x"][i] + r["sigma_y"][i])
-            if np.isfinite(sl) and sl > 0:
-                ratio = r["sigma_z"][i] / sl
-                out["peak_friction_angle_deg"] = float(np.degrees(np.arcsin((ratio - 1) / (ratio + 1))))
+            # a peak only if the test went on to larger strains (at a lower stress); the
+            # largest stress at the end of loading (or where unloading began) is not one
+            reached = bool(np.any(r["eps_z"][i + 1:] > r["eps_z"][i] + PEAK_STRAIN_MARGIN))
+            out.update(max_axial_stress_pa=float(r["sigma_z"][i]), axial_strain_at_max=float(r["eps_z"][i]),
+                       peak_reached=reached, max_inertial_number=float(np.nanmax(r["inertial_number"])))
+            out.update(peak_axial_stress_pa=None, axial_strain_at_peak=None, eta_at_peak=None,
+                       peak_friction_angle_deg=None)
+            if reached:
+                out.update(peak_axial_stress_pa=float(r["sigma_z"][i]), axial_strain_at_peak=float(r["eps_z"][i]),
+                           eta_at_peak=float(r["eta"][i]))
+                sl = 0.5 * (r["sigma_x"][i] + r["sigma_y"][i])
+                if np.isfinite(sl) and sl > 0:
+                    ratio = r["sigma_z"][i] / sl
+                    out["peak_friction_angle_deg"] = float(np.degrees(np.arcsin((ratio - 1) / (ratio + 1))))
         if self.probe_results:
             pr = np.array(self.probe_results)
             out.update(probe_alpha_deg=float(pr[-1, 0]), second_order_work=float(pr[-1, 1]),
