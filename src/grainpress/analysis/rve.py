@@ -84,6 +84,13 @@ def rve_size_ratio(volume: float, particle_diameter: float) -> float:
     return positive("volume", volume) ** (1.0 / 3.0) / positive("particle_diameter", particle_diameter)
 
 
+def _peak_or_max(summary: dict, peak_key: str, max_key: str) -> float:
+    value = summary.get(peak_key)
+    if value is None:
+        value = summary.get(max_key)
+    return float("nan") if value is None else float(value)
+
+
 def read_rve_runs(output: str | Path, stress: str = "sigma_z") -> dict[str, Any]:
     """The triaxial curves of the complete runs of a campaign output directory.
 
@@ -131,8 +138,9 @@ def read_rve_runs(output: str | Path, stress: str = "sigma_z") -> dict[str, Any]
             "strain": np.asarray(series["eps_z"][sel], float), "stress": np.asarray(series[stress][sel], float),
             "volume0": float((4.0 / 3.0 * np.pi * radius**3).sum() / (1.0 - n0)),
             "mean_diameter": float(2.0 * radius.mean()), "initial_porosity": n0,
-            "peak_axial_stress_pa": float(summary["peak_axial_stress_pa"]),
-            "axial_strain_at_peak": float(summary["axial_strain_at_peak"]),
+            # the largest stress when the test never went past it (summary peak_reached false)
+            "peak_axial_stress_pa": float(_peak_or_max(summary, "peak_axial_stress_pa", "max_axial_stress_pa")),
+            "axial_strain_at_peak": float(_peak_or_max(summary, "axial_strain_at_peak", "axial_strain_at_max")),
             "wall_time_s": float(md.get("wall_time_s") or float("nan")), "steps": int(md.get("steps") or 0),
         })
     runs.sort(key=lambda r: (r["n_particles"], r["seed"]))

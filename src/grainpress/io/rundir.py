@@ -136,15 +136,13 @@ class RunDir:
         return json.loads(self.summary_json.read_text(encoding="utf-8"))
 
     def is_complete(self) -> bool:
-        """Status complete, summary.json there, and report.md too unless the scenario turned
-        the report off (a run killed while its report was written is not complete)."""
+        """Status complete and summary.json there.  The runner marks a run complete only
+        after its summary, figures and report are written, so a run killed in its report
+        phase is not complete (and ``resume`` finishes it)."""
         try:
-            if not (self.is_run() and self.metadata().get("status") == "complete" and self.summary_json.is_file()):
-                return False
-            report = self.scenario_dict().get("run", {}).get("output", {}).get("report", True)
+            return self.is_run() and self.metadata().get("status") == "complete" and self.summary_json.is_file()
         except RunDirectoryError:
             return False
-        return self.report_md.is_file() or not report
 
     def live_elsewhere(self) -> int | None:
         """The pid of another live process on this host writing this run, if any."""
