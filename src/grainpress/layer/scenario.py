@@ -246,6 +246,8 @@ class LayerEngine:
     """Engine of the ``layer`` kind: the solved drop test, walked through sample by sample."""
 
     kind = "layer"
+    #: the drop test is solved once, in Python and scipy, on one thread (metadata.json)
+    threads_used = 1
     #: names of the time-series columns written by :meth:`record`
     RECORD_KEYS = ("time", "deformation", "deformation_rate", "total_pressure", "gas_pressure",
                    "skeleton_pressure", "bulk_density", "phase")
