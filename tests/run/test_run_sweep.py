@@ -78,8 +78,11 @@ def test_campaign_file_with_base_path(tmp_path, toy_kind):
     with pytest.raises(ScenarioError, match="base"):  # base must be top level, not in [campaign]
         load_campaign(tmp_path / "c.toml")
     (tmp_path / "c.toml").write_text('base = "base.toml"\n[campaign]\nname = "p"\n[parameters]\n"toy.n" = [2, 3]\n')
-    c = load_campaign(tmp_path / "c.toml")
-    assert c.output == tmp_path / "runs" / "p" and len(plan_runs(c)) == 2
+    c = load_campaign(tmp_path / "c.toml")  # default output: runs/<name> in the current directory
+    assert c.output == Path.cwd() / "runs" / "p" and len(plan_runs(c)) == 2
+    (tmp_path / "c.toml").write_text('base = "base.toml"\n[campaign]\nname = "p"\noutput = "out"\n'
+                                     '[parameters]\n"toy.n" = [2, 3]\n')
+    assert load_campaign(tmp_path / "c.toml").output == tmp_path / "out"  # given: relative to the file
     (tmp_path / "c.toml").write_text('base = "base.toml"\n[campaign\n')
     with pytest.raises(ScenarioError, match="line 2"):
         load_campaign(tmp_path / "c.toml")
@@ -146,7 +149,8 @@ def test_demonstration_campaign_plans():
     assert len(plans) == 6
     assert {(p["parameters"]["drop.velocity"], p["parameters"]["layer.height"]) for p in plans} == {
         (v, h) for v in (0.2, 0.4, 0.767) for h in (0.05, 0.096)}
-    assert all(Path(p["run_dir"]).parent.name == "demo-layer-drop" for p in plans)
+    # written under the current directory, not into the checkout's scenarios/ or runs/
+    assert all(Path(p["run_dir"]).parent == Path.cwd() / "runs" / "demo-layer-drop" for p in plans)
 
 
 def test_sweep_on_an_existing_scheduler(tmp_path, toy_kind):

@@ -5,6 +5,8 @@ A campaign file (TOML)::
     [campaign]
     name = "damping-study"
     output = "runs/damping-study"   # relative to the campaign file; one run dir per run
+                                    # (default: runs/<name> in the current directory;
+                                    # grainpress sweep -o DIR overrides both)
     repeats = 3                     # independent seeds per design point
     seed = 2024                     # root of numpy.random.SeedSequence for the seeds
     samples = 4                     # random draws (only with random parameters)
@@ -73,8 +75,10 @@ class CampaignSettings(Model):
     name: Name = Field("campaign", description="name of the campaign (default output runs/<name>): no path separators, "
                                               "'..' or control characters")
     output: str = Field("", max_length=4096, description="directory of the run directories, relative to the campaign "
-                                                         "file; default runs/<name>; it must lie below the campaign "
-                                                         "file's directory, the current directory or --write-root")
+                                                         "file; default runs/<name> in the current directory; "
+                                                         "`grainpress sweep -o DIR` overrides it; it must lie below "
+                                                         "the campaign file's directory, the current directory or "
+                                                         "--write-root")
     repeats: int = Field(1, ge=1, le=100_000, description="independent seeds per design point")
     seed: int = Field(0, ge=0, le=2**63 - 1, description="root entropy of numpy.random.SeedSequence")
     samples: int = Field(1, ge=1, le=1_000_000, description="random draws of the random parameters")
@@ -165,7 +169,10 @@ class Campaign:
         self.settings = spec.campaign
         self.write_root = None if write_root is None else Path(write_root)
         out = self.settings.output or f"runs/{self.settings.name}"
-        self.output = Path(os.path.normpath(root / out)) if not Path(out).is_absolute() else Path(out)
+        # a given output is relative to the campaign file; the default runs/<name> to the
+        # current directory, as `grainpress run`'s runs/<run.name> (not the campaign's folder)
+        here = Path(root) if self.settings.output else Path.cwd()
+        self.output = Path(os.path.normpath(here / out)) if not Path(out).is_absolute() else Path(out)
         roots = [Path(root), Path.cwd()] + ([self.write_root] if self.write_root is not None else [])
         if not any(_below(self.output, r) for r in roots):
             raise ScenarioError(
