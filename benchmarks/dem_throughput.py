@@ -1,6 +1,6 @@
 """DEM throughput on a dense random periodic packing (the LAMMPS peer case).
 
-Material and step as /work/shared/peers/lammps/in.dense_random: mono spheres d = 3.74 mm,
+Material and step as ../shared/peers/lammps/in.dense_random: mono spheres d = 3.74 mm,
 density 1377 kg/m3, Cundall-Strack with history, kn = E R = 681e6 * 1.87e-3 N/m (YADE
 FrictMat with E = 681 MPa), kt = 0.385 kn, friction 0.325, no damping, dt = 1e-6 s, skin
 0.4 mm.  Preparation (untimed): random gas at solid fraction 0.25 in a periodic cube,
@@ -18,7 +18,7 @@ rebuilds, peak_rss_mb, plus solid_fraction, seconds and the machine load.
     python benchmarks/dem_throughput.py --sizes 1000000 # add 1e6 (needs minutes)
     python benchmarks/dem_throughput.py --packing packing_N9261.dump   # LAMMPS' own packing
 
-``--packing``: the packing LAMMPS prepares with /work/shared/peers/lammps/in.dense_random_dump
+``--packing``: the packing LAMMPS prepares with ../shared/peers/lammps/in.dense_random_dump
 (a dump with the box bounds and ``x y z radius`` columns), timed with the same protocol
 (``--tile k`` repeats it k x k x k times), so that both codes run the very same case;
 ``--lammps-data FILE`` writes each timed packing for benchmarks/peers/in.dense_from_data, the
