@@ -122,12 +122,16 @@ def fig3d(out: Path, name: str, height: float, velocity=V0_FIG3, relaxation_time
     """
     m = material(name)
     tau = np.linspace(m.tau_min + 0.002, m.tau_max - 0.002, n)
-    maxima, first, initial_law, modes = [], [], [], []
+    maxima, first, initial_law, modes, structural, dt_pl_share = [], [], [], [], [], []
     for t in tau:
         s = simulate(table_params(name, 1 - t, height, velocity, relaxation_time), 1.0)
         maxima.append(s.measured_frequency_ratio)
         first.append(s.params.period_l / s.first_compression_period)
         modes.append(s.mode)
+        if s.mode in ("multiple_collisions", "primarily_impact"):  # T_c of the text against the first vibration
+            structural.append((s.mode, s.structural_period / s.first_compression_period - 1.0))
+        if s.mode == "primarily_impact":  # what neglecting dt_pl in T_c = dt_pl + (3/4) T_l costs
+            dt_pl_share.append(s.t_pl / (0.75 * s.params.period_l))
         if m.tau_b < t < m.tau_cr:
             a12 = float(alpha12_eq3(t, m.alpha1, m.alpha2, m.tau_b, m.tau_cr))
             si = simulate(table_params(name, 1 - t, height, velocity, relaxation_time, alpha12=a12), 1.0)
@@ -161,6 +165,9 @@ def fig3d(out: Path, name: str, height: float, velocity=V0_FIG3, relaxation_time
             "signal": {"tau_vp_to_tau_cr": dev(maxima, from_vp, eq15_vp), "above_tau_cr": dev(maxima, above, eq15_vp)},
         },
         "plateau_above_tau_cr": {"signal": float(np.nanmean(maxima[above])), "first_vibration": float(np.nanmean(first[above]))},
+        "structural_formula_over_first_vibration": {
+            md: _range([d for k, d in structural if k == md]) for md in ("multiple_collisions", "primarily_impact")},
+        "dt_pl_over_three_quarter_T_l": _range(dt_pl_share),
         "elastic_runs_below_tau_b": int(np.sum(elastic)),
         "mode_counts": {k: int(sum(md == k for md in modes)) for k in ("elastic", "single_collision", "multiple_collisions", "primarily_impact")},
         "modes": dict(zip([round(float(t), 4) for t in tau], modes)),
@@ -301,7 +308,7 @@ def fig3bc(out: Path, velocity=V0_FIG3, relaxation_time=TAU_V, n=30) -> dict:
             "transition": {"P_kPa": _range(c["P"][tr] / 1e3), "skeleton_share": _range(c["P_p"][tr] / c["P"][tr]),
                            "Pg_kPa": _range(c["P_g"][tr] / 1e3)},
             "stable": {"P_kPa": _range(c["P"][st] / 1e3), "Pp_dimensionless": _range(c["Pp_dimensionless"][st]),
-                       "P_over_tau0_spread": _spread([c["P"][st] / tau[st]]) if st.sum() > 1 else None,
+                       "P_over_tau0_spread": float(np.ptp(c["P"][st] / tau[st]) / np.max(c["P"][st] / tau[st])) if st.sum() > 1 else None,
                        "Pg_kPa": _range(c["P_g"][st] / 1e3)},
             "Pp_dimensionless_minus_eq3_at_tau0_over_alpha2_in_zone": _range((c["Pp_dimensionless"][in_zone] - eq3[in_zone]) / m.alpha2),
             "curves": {k: (v if k == "mode" else np.round(v, 6)) for k, v in c.items()},
