@@ -141,31 +141,35 @@ def test_density_scaling_is_a_strain_rate_increase():
     stretched by sqrt(s): same steps, same platen displacement per step, velocities x
     1/sqrt(s), so the same stresses, bond forces, positions and kinetic energies.  The two
     runs differ only by the rounding of dt x sqrt(s) and r x sqrt(s) (1e-16), which the
-    loose 80-grain packing amplifies chaotically: measured at 3000 steps (2.9 % strain) 2e-7
-    on the platen stress, 1.4e-6 on the bond forces, 1.3e-9 radii on the positions, and
-    1e-2 on the bond forces by 4000 steps.  Tolerances: 1e-5 (stress, energy), 1e-4 (bond
-    forces), 1e-7 radii, at 3000 steps."""
+    loose 80-grain packing amplifies chaotically, at a rate that depends on the trajectory
+    and so on the CPU the kernels are compiled for.  Measured at 2000 steps (1.9 % strain),
+    host AMD EPYC / NUMBA_CPU_NAME=generic: 1e-11 / 3e-10 on the platen stress, 9e-12 /
+    3e-9 on the kinetic energy, 2e-9 / 1.7e-6 on the bond forces, 1e-11 / 2e-9 radii on the
+    positions; at 3000 steps generic has already grown to 2.5e-4 on the stress and 1.5e-2 on
+    the bond forces (host 2.6e-7, 3.5e-7), so the comparison is made at 2000 steps.
+    Tolerances: 1e-6 (stress, energy), 1e-4 (bond forces), 1e-7 radii: 50 x and more
+    above the generic build's values."""
     base = small("dpb", sigma0=250e6, tau0=250e6)
     a = copy.deepcopy(base)
     a["loading"].update(density_scaling=100.0, strain_rate=10.0)
     b = copy.deepcopy(base)
     b["loading"].update(density_scaling=1.0, strain_rate=100.0)
-    ea = _run_steps(a, 3000)
-    eb = _run_steps(b, 3000)
+    ea = _run_steps(a, 2000)
+    eb = _run_steps(b, 2000)
     assert ea.specimen.position.tobytes() == eb.specimen.position.tobytes()  # the same specimen
     assert ea.sim.dt == pytest.approx(10.0 * eb.sim.dt, rel=1e-12)
     assert np.allclose(ea.sim.particles.mass, 100.0 * eb.sim.particles.mass, rtol=1e-12, atol=0.0)
     sa, sb = ea.summary(), eb.summary()
     assert sa["density_scaling"] == 100.0 and sb["density_scaling"] == 1.0
-    assert sa["steps"] == sb["steps"] == 3000
+    assert sa["steps"] == sb["steps"] == 2000
     ca, cb = ea.curve(), eb.curve()
-    assert ca["axial_strain"][-1] > 0.025  # a real compression (the platen load has not reached the bottom yet)
+    assert ca["axial_strain"][-1] > 0.015  # a real compression (the platen load has not reached the bottom yet)
     assert np.allclose(ca["time"], 10.0 * cb["time"], rtol=1e-12)
     assert np.allclose(ca["axial_strain"], cb["axial_strain"], rtol=1e-12, atol=1e-15)
     for k in ("top_stress", "kinetic_energy"):
         scale = np.abs(cb[k]).max()
         assert scale > 0.0, k
-        assert np.abs(ca[k] - cb[k]).max() <= 1e-5 * scale, k
+        assert np.abs(ca[k] - cb[k]).max() <= 1e-6 * scale, k
     fb = np.abs(eb.bonds.fn).max()
     assert fb > 0.0
     assert np.abs(ea.bonds.fn - eb.bonds.fn).max() <= 1e-4 * fb

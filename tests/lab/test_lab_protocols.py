@@ -190,9 +190,13 @@ def test_cylinder_radial_servo_consolidates_and_holds_the_lateral_stress_in_tria
     # the servo holds the radial stress during shearing.  It is proportional, so it lags
     # the dilation by an error that scales with the strain rate: measured 1.8 % mean and
     # 3.9 % max at 0.02 1/s (11 % mean at 0.1 1/s); a box specimen under the same
-    # conditions: 2.0 % and 4.4 %.
+    # conditions: 2.0 % and 4.4 %.  The largest error is one row of a 150-grain specimen
+    # and follows the chaotic trajectory, so it differs between CPUs (host AMD EPYC: mean
+    # 2.1 %, 90th percentile 2.7 %, max 3.9 %; NUMBA_CPU_NAME=generic: 1.6 %, 2.4 %,
+    # 7.4 %): the mean and the 90th percentile are held tightly, the single largest row
+    # only against a servo that does not follow (tens of percent).
     err = np.abs(r["sigma_x"][shear] / 5e4 - 1)
-    assert err.mean() < 0.03 and err.max() < 0.06
+    assert err.mean() < 0.03 and np.percentile(err, 90) < 0.04 and err.max() < 0.15
     assert r["sigma_z"][shear][-1] > 5e4 and eng.strains()[2] >= 0.02
 
 
