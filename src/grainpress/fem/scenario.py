@@ -48,7 +48,11 @@ from ..scenario import Model, RunSettings
 from .materials import Material
 from .mesh import (assemble_disks, hexagonal_lattice_cell, mesh_quality, random_box_packing,
                    random_periodic_packing, square_lattice_cell)
-from .solvers import ENERGY_KEYS, ContactSettings, FemSystem, Walls
+from . import outputs
+from .explicit import ExplicitSolver
+from .implicit import ImplicitSolver
+from .solvers import FemSystem
+from .system import ContactSettings, FemAssembly, Walls
 
 
 #: the shortest Prony relaxation time accepted [s]: far below any stable step of these
@@ -273,7 +277,12 @@ def _material(t: FemMaterialTable) -> Material:
 
 
 class FemEngine:
-    """Engine protocol (:mod:`grainpress.engine`) over a :class:`FemSystem`."""
+    """Engine protocol (:mod:`grainpress.engine`) over the FEM parts: the assembly
+    (:class:`~grainpress.fem.system.FemAssembly`), its state
+    (:class:`~grainpress.fem.state.FemState`, which the checkpoints are) and the solver of
+    ``solver.type`` (:mod:`~grainpress.fem.explicit`, :mod:`~grainpress.fem.implicit`).
+    ``system`` is the same parts as one :class:`~grainpress.fem.solvers.FemSystem`, for
+    scripts."""
 
     kind = "fem"
     _STAGES = ("loading", "unloading", "done")
@@ -313,47 +322,53 @@ class FemEngine:
                                            preparation=geo.preparation,
                                            preparation_packing_fraction=geo.preparation_packing_fraction)
         s = sc.solver
-        self.system = FemSystem(mesh, mat, contact, walls, damping=s.damping, mass_scaling=s.mass_scaling,
-                                target_dt=s.target_dt, dt_safety=s.dt_safety,
-                                cell_strain_rate=load.strain_rate if mesh.cell is not None else 0.0,
-                                regularization=s.regularization, damping_reference=s.damping_reference)
+        self.explicit = ExplicitSolver(s.damping, s.damping_reference, s.dt_safety)
+        self.implicit = ImplicitSolver(s.regularization)
+        self.assembly = FemAssembly(mesh, mat, contact, walls, mass_scaling=s.mass_scaling, target_dt=s.target_dt,
+                                    cell_strain_rate=load.strain_rate if mesh.cell is not None else 0.0)
+        self.state = self.assembly.initial_state()
+        #: the same parts as one object (scripts and tests drive it directly)
+        self.system = FemSystem.from_parts(self.assembly, self.state, self.explicit, self.implicit)
         self.mesh_report = mesh_quality(mesh.points, mesh.triangles)
         self.stage = 0
-        self.top0 = float(self.system.wall_point[1, 1]) if walls is not None else 0.0
+        self.top0 = float(self.state.boundary.wall_point[1, 1]) if walls is not None else 0.0
         self.height0 = self._height()
         #: (packing fraction, stress, time, nominal strain) every 50 steps (each implicit step)
         self._curve: list[tuple[float, float, float, float]] = [self._curve_point()]
 
     # ------------------------------------------------------------------ protocol
+    def _packing_fraction(self) -> float:
+        return outputs.packing_fraction(self.assembly, self.state)
+
     def _height(self) -> float:
-        s = self.system
-        if s.periodic:
-            return float(s.cell[1])
-        return float(s.wall_point[1, 1] - s.wall_point[0, 1])
+        bd = self.state.boundary
+        if self.assembly.periodic:
+            return float(bd.cell[1])
+        return float(bd.wall_point[1, 1] - bd.wall_point[0, 1])
 
     def _stress(self) -> float:
         """Compressive stress on the loading boundary [Pa]: top-wall force over the width
         (box), over the diameter (plates: force per unit thickness / D), or minus the cell
         force over the cell width (periodic)."""
-        s = self.system
-        if s.periodic:
-            return float(-s.cell_force[1] / s.cell[0])
+        bd, fo = self.state.boundary, self.state.forces
+        if self.assembly.periodic:
+            return float(-fo.cell_force[1] / bd.cell[0])
         if self.scenario.geometry.type == "box":
-            width = float(s.wall_point[3, 0] - s.wall_point[2, 0])
-            return float(s.wall_force[1, 1] / width)
-        return float(s.wall_force[1, 1] / self.scenario.geometry.diameter)
+            width = float(bd.wall_point[3, 0] - bd.wall_point[2, 0])
+            return float(fo.wall_force[1, 1] / width)
+        return float(fo.wall_force[1, 1] / self.scenario.geometry.diameter)
 
     def _bottom_stress(self) -> float:
         """Compressive stress on the fixed bottom wall (box: force over the width) [Pa]; the
         top-wall stress for other geometries (see :meth:`_stress`)."""
-        s = self.system
-        if s.periodic or self.scenario.geometry.type != "box":
+        bd, fo = self.state.boundary, self.state.forces
+        if self.assembly.periodic or self.scenario.geometry.type != "box":
             return self._stress()
-        width = float(s.wall_point[3, 0] - s.wall_point[2, 0])
-        return float(-s.wall_force[0, 1] / width)
+        width = float(bd.wall_point[3, 0] - bd.wall_point[2, 0])
+        return float(-fo.wall_force[0, 1] / width)
 
     def _curve_point(self):
-        return (self.system.packing_fraction(), self._stress(), self.system.time, self._strain())
+        return (self._packing_fraction(), self._stress(), self.state.clock.time, self._strain())
 
     def _strain(self) -> float:
         """Nominal compressive strain of the loading direction: 1 - height / initial height
@@ -361,24 +376,24 @@ class FemEngine:
         return 1.0 - self._height() / self.height0
 
     def _loaded(self) -> bool:
-        s, load, geo = self.system, self.scenario.loading, self.scenario.geometry
+        load, geo = self.scenario.loading, self.scenario.geometry
         if geo.type == "box":
-            return s.packing_fraction() >= load.target_packing_fraction
+            return self._packing_fraction() >= load.target_packing_fraction
         strain = 1.0 - self._height() / self.height0
-        if s.periodic and load.target_porosity > 0 and 1.0 - s.packing_fraction() <= load.target_porosity:
+        if (self.assembly.periodic and load.target_porosity > 0
+                and 1.0 - self._packing_fraction() <= load.target_porosity):
             return True
         # round-off tolerance: n load steps of target/n reach the target to ~1e-16, not exactly
         return strain >= load.target_strain * (1.0 - 1e-9)
 
     def _unloaded(self) -> bool:
-        s = self.system
-        if s.periodic:
-            return s.cell_strain() <= 1e-12
-        return s.wall_force[1, 1] <= 0.0 or s.wall_point[1, 1] >= self.top0
+        if self.assembly.periodic:
+            return self.assembly.cell_strain(self.state) <= 1e-12
+        bd, fo = self.state.boundary, self.state.forces
+        return fo.wall_force[1, 1] <= 0.0 or bd.wall_point[1, 1] >= self.top0
 
     def _update_stage(self):
-        s = self.system
-        if s.time >= self.scenario.loading.max_time:
+        if self.state.clock.time >= self.scenario.loading.max_time:
             self.stage = 2
             return
         if self.stage == 0 and self._loaded():
@@ -392,20 +407,20 @@ class FemEngine:
     def start_unloading(self) -> None:
         """Stage 1 from the next step on: the cell strain rate (periodic) or the loading
         wall's velocity (wall 1) reversed."""
-        s = self.system
         self.stage = 1
-        if s.periodic:
-            s.start_unloading()
+        if self.assembly.periodic:
+            self.assembly.start_unloading(self.state)
         else:
-            s.walls.velocity[1] = -s.walls.velocity[1]
+            v = self.state.boundary.wall_velocity
+            v[1] = -v[1]
 
     @property
     def step(self) -> int:
-        return int(self.system.step)
+        return int(self.state.clock.step)
 
     @property
     def time(self) -> float:
-        return float(self.system.time)
+        return float(self.state.clock.time)
 
     @property
     def finished(self) -> bool:
@@ -419,18 +434,18 @@ class FemEngine:
         ``max_time`` if larger; 1 only when finished."""
         if self.stage == 2:
             return 1.0
-        s, load, geo = self.system, self.scenario.loading, self.scenario.geometry
+        load, geo = self.scenario.loading, self.scenario.geometry
         strain = self._strain()
         if geo.type == "box":
             pf0, target = self._curve[0][0], load.target_packing_fraction
-            way = (s.packing_fraction() - pf0) / (target - pf0) if target > pf0 else 1.0
+            way = (self._packing_fraction() - pf0) / (target - pf0) if target > pf0 else 1.0
             strain_max = 1.0 - pf0 / target
         else:
             way = strain / load.target_strain
-            if s.periodic and load.target_porosity > 0:
+            if self.assembly.periodic and load.target_porosity > 0:
                 pf0, pf_end = self._curve[0][0], 1.0 - load.target_porosity
                 if pf_end > pf0:
-                    way = max(way, (s.packing_fraction() - pf0) / (pf_end - pf0))
+                    way = max(way, (self._packing_fraction() - pf0) / (pf_end - pf0))
             strain_max = load.target_strain
         if not load.unload:
             f = way
@@ -438,121 +453,106 @@ class FemEngine:
             f = 0.5 * way
         else:
             f = 0.5 + 0.5 * (1.0 - strain / strain_max if strain_max > 0 else 1.0)
-        f = max(f, s.time / load.max_time)
+        f = max(f, self.state.clock.time / load.max_time)
         return float(min(max(f, 0.0), 0.999)) if np.isfinite(f) else 0.0
 
     @property
     def threads_used(self) -> int:
         """numba's threads, or 1 for a mesh below the solver's parallel threshold."""
-        s = self.system
-        return 1 if s.tri.shape[0] < s.parallel_min_elements else int(numba.get_num_threads())
+        a = self.assembly
+        return 1 if a.n_elements < a.parallel_min_elements else int(numba.get_num_threads())
 
     def advance(self, max_steps: int) -> int:
         done = 0
-        s = self.system
+        a, st = self.assembly, self.state
         implicit = self.scenario.solver.type == "implicit"
         while done < max_steps and not self.finished:
             if implicit:
-                s.implicit_step(self.scenario.solver.load_step)
+                self.implicit.step(a, st, self.scenario.solver.load_step)
             else:
-                s.explicit_step()
+                self.explicit.step(a, st)
             done += 1
             stage = self.stage
             self._update_stage()
-            if implicit or s.step % 50 == 0 or self.stage != stage:
+            if implicit or st.clock.step % 50 == 0 or self.stage != stage:
                 self._curve.append(self._curve_point())
         return done
 
     def record(self) -> dict[str, float]:
-        s = self.system
-        e = s.energies()
-        pairs, length, per = s.contacts()
-        row = {"time": s.time, "step": float(s.step), "dt": s.dt, "packing_fraction": s.packing_fraction(),
-               "porosity": 1.0 - s.packing_fraction(), "stress": self._stress(), "stage": float(self.stage),
+        a, st = self.assembly, self.state
+        e = a.energies(st)
+        pairs, length, per = outputs.contacts(a, st)
+        pf = self._packing_fraction()
+        row = {"time": st.clock.time, "step": float(st.clock.step), "dt": st.clock.dt, "packing_fraction": pf,
+               "porosity": 1.0 - pf, "stress": self._stress(), "stage": float(self.stage),
                "mean_coordination": float(per.mean()), "n_contacts": float(pairs.shape[0]),
                "mean_contact_length": float(length.mean()) if length.size else 0.0,
                "kinetic_over_stored": e["kinetic"] / e["stored"] if e["stored"] > 0 else 0.0,
                "fluctuating_kinetic_over_stored": e["kinetic_fluctuation"] / e["stored"] if e["stored"] > 0 else 0.0,
                "bottom_stress": self._bottom_stress(),
-               "min_nodal_J": float(s._w["Jn"].min())}
+               "min_nodal_J": float(outputs.nodal_J(a).min())}
         for k in ("stored", "contact", "kinetic", "viscous", "frictional", "damping", "external", "balance_error"):
             row[f"energy_{k}"] = float(e[k])
-        if s.periodic:
-            row["cell_strain"] = s.cell_strain()
+        if a.periodic:
+            row["cell_strain"] = a.cell_strain(st)
         else:
-            for w in range(s.wall_force.shape[0]):
-                row[f"wall{w}_fx"] = float(s.wall_force[w, 0])
-                row[f"wall{w}_fy"] = float(s.wall_force[w, 1])
+            wf = st.forces.wall_force
+            for w in range(wf.shape[0]):
+                row[f"wall{w}_fx"] = float(wf[w, 0])
+                row[f"wall{w}_fy"] = float(wf[w, 1])
         return row
 
     def snapshot(self) -> dict[str, Any]:
-        s = self.system
-        st = s.element_stress()
-        table = s.particle_table()
-        pairs, length, per = s.contacts()
+        a, st = self.assembly, self.state
+        kin, bd = st.kinematics, st.boundary
+        sig = outputs.element_stress(a)
+        table = outputs.particle_table(a, st)
+        pairs, length, per = outputs.contacts(a, st)
         snap: dict[str, Any] = {
-            "kind": "fem", "time": s.time, "step": s.step,
-            "mesh": {"points": s.x.copy(), "triangles": s.tri.copy(), "particle": s.mesh.element_particle.copy(),
-                     "point_data": {"displacement": s.x - s.X, "velocity": s.v.copy(),
-                                    "nodal_J": s._w["Jn"].copy()},
-                     "cell_data": {"stress": st[:, :3].copy(), "stress_zz": st[:, 3].copy(),
-                                   "pressure": -(st[:, 0] + st[:, 1] + st[:, 3]) / 3.0, "J": s._w["Je"].copy()}},
-            "walls": {"point": s.wall_point.copy(), "normal": s.walls.normal.copy(), "force": s.wall_force.copy()},
+            "kind": "fem", "time": st.clock.time, "step": st.clock.step,
+            "mesh": {"points": kin.x.copy(), "triangles": a.tri.copy(), "particle": a.mesh.element_particle.copy(),
+                     "point_data": {"displacement": kin.x - a.X, "velocity": kin.v.copy(),
+                                    "nodal_J": outputs.nodal_J(a)},
+                     "cell_data": {"stress": sig[:, :3].copy(), "stress_zz": sig[:, 3].copy(),
+                                   "pressure": -(sig[:, 0] + sig[:, 1] + sig[:, 3]) / 3.0,
+                                   "J": outputs.element_J(a)}},
+            "walls": {"point": bd.wall_point.copy(), "normal": a.walls.normal.copy(),
+                      "force": st.forces.wall_force.copy()},
             "particles": {"area": table[:, 0].copy(), "centroid": table[:, 1:3].copy(),
                           "projection": table[:, 3:5].copy(), "contacts": per.astype(np.int64),
-                          "wall_contacts": s.wall_contacts().astype(np.int64)},
+                          "wall_contacts": outputs.wall_contacts(a, st).astype(np.int64)},
             "contacts": {"pairs": pairs.astype(np.int64), "length": length.copy()},
         }
-        if s.periodic:
-            snap["cell"] = {"size": s.cell.copy(), "origin": np.zeros(2)}
+        if a.periodic:
+            snap["cell"] = {"size": bd.cell.copy(), "origin": np.zeros(2)}
         return snap
 
-    _ARRAYS = ("x", "v", "wall_point", "cell", "cell_program", "Qd", "S", "QH", "tH", "slot_code", "slot_a",
-               "slot_b", "slot_rec", "f_int", "f_con", "wall_force", "cell_force")
-
     def get_state(self) -> dict[str, np.ndarray | int | float | str]:
-        s = self.system
-        st: dict[str, Any] = {k: np.array(getattr(s, k), copy=True) for k in self._ARRAYS}
-        st["wall_velocity"] = s.walls.velocity.copy()
-        st.update(time=float(s.time), step=int(s.step), dt=float(s.dt), stored=float(s.stored),
-                  contact_energy=float(s.contact_energy), initial_energy=float(s.initial_energy),
-                  stage=int(self.stage))
-        for k in ENERGY_KEYS:
-            st[f"energy_{k}"] = float(s.energy[k])
-        st["curve"] = np.array(self._curve, dtype=np.float64)
-        return st
+        """The FEM state's fields (:meth:`FemState.to_checkpoint`, with its version), the
+        stage and the load curve."""
+        out: dict[str, Any] = self.state.to_checkpoint()
+        out["stage"] = int(self.stage)
+        out["curve"] = np.array(self._curve, dtype=np.float64)
+        return out
 
     def set_state(self, state: dict[str, Any]) -> None:
-        s = self.system
-        missing = [k for k in self._ARRAYS if k not in state]
-        if missing:
-            raise ScenarioError(f"checkpoint: missing FEM state arrays {missing}")
-        for k in self._ARRAYS:
-            cur = getattr(s, k)
-            arr = np.asarray(state[k], dtype=cur.dtype)
-            if arr.shape != cur.shape:
-                raise ScenarioError(f"checkpoint: {k} has shape {arr.shape}, the scenario builds {cur.shape}")
-            setattr(s, k, arr.copy())
-        s.walls.velocity = np.asarray(state["wall_velocity"], dtype=np.float64).copy()
-        s.time, s.step, s.dt = float(state["time"]), int(state["step"]), float(state["dt"])
-        s.stored, s.contact_energy = float(state["stored"]), float(state["contact_energy"])
-        s.initial_energy = float(state["initial_energy"])
-        for k in ENERGY_KEYS:
-            s.energy[k] = float(state[f"energy_{k}"])
+        st = self.state
+        st.load_checkpoint(state)
         self.stage = int(state["stage"])
         curve = np.asarray(state["curve"], dtype=np.float64)
         if curve.ndim == 2 and curve.shape[1] == 3:  # checkpoints written before the strain column
             curve = np.column_stack([curve, np.full(curve.shape[0], np.nan)])
         self._curve = [tuple(r) for r in curve.reshape(-1, 4)]
         # refresh the output work arrays (stresses, nodal J) without touching the state
-        s._evaluate(s.x, s.x, 0.0, np.zeros_like(s.wall_point))
+        x = st.kinematics.x
+        self.assembly.evaluate(st, x, x, 0.0, np.zeros_like(st.boundary.wall_point))
 
     def summary(self) -> dict[str, float | int | str]:
-        s = self.system
-        e = s.energies()
+        a, st = self.assembly, self.state
+        e = a.energies(st)
         curve = np.array(self._curve)
-        out = {"n_particles": s.mesh.n_particles, "n_elements": s.mesh.n_elements, "steps": s.step,
-               "time": s.time, "final_packing_fraction": s.packing_fraction(),
+        out = {"n_particles": a.mesh.n_particles, "n_elements": a.mesh.n_elements, "steps": st.clock.step,
+               "time": st.clock.time, "final_packing_fraction": self._packing_fraction(),
                "max_stress": float(curve[:, 1].max()), "energy_external": e["external"],
                "energy_stored": e["stored"], "energy_viscous": e["viscous"], "energy_frictional": e["frictional"],
                "energy_damping": e["damping"], "energy_balance_error": e["balance_error"],
@@ -586,7 +586,7 @@ class FemEngine:
             ax.legend(fontsize=8)
             name = "fem_force_displacement.png"
         else:
-            ax.plot(curve[:, 0], curve[:, 1] / self.system.material.young, "-")
+            ax.plot(curve[:, 0], curve[:, 1] / self.assembly.material.young, "-")
             ax.set_xlabel("packing fraction [-]")
             ax.set_ylabel("stress / E [-]")
             ax.set_yscale("symlog", linthresh=1e-5)
