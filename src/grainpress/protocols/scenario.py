@@ -908,7 +908,9 @@ class LabEngine(SimulationClock):
         return out
 
     def figures(self, run_dir: Path) -> list[Path]:
-        """stress_strain.png, volumetric_strain.png, kinetic_energy.png, q_p.png."""
+        """stress_strain.png, volumetric_strain.png, kinetic_energy.png, q_p.png.  The first two
+        show the shear stages (triaxial, oedometer); a test without one (a hold and a probe
+        from a saved state) shows its own stages there instead, say so in the title."""
         import matplotlib
 
         matplotlib.use("Agg")
@@ -918,6 +920,11 @@ class LabEngine(SimulationClock):
         r = self.rows()
         sr = self.shear_rows()
         name = self.scenario.run.name
+        shear_title = ""
+        if not sr["time"].size:  # no shear stage: the stress-strain response of the stages there are
+            kinds = np.array([self.stages[int(i)].type if int(i) < len(self.stages) else "" for i in r["stage"]])
+            sr = {k: v[kinds != "consolidate"] for k, v in r.items()} if np.any(kinds != "consolidate") else r
+            shear_title = " (" + ", ".join(dict.fromkeys(s.type for s in self.stages if s.type != "save")) + ")"
         specs = [
             ("stress_strain", sr["eps_z"], [(sr["sigma_z"] / 1e3, "axial stress"), (sr["q"] / 1e3, "q = s_a - s_l")],
              "axial strain [-]", "stress [kPa]", False),
@@ -937,7 +944,7 @@ class LabEngine(SimulationClock):
                     ax.plot(x, y, "-", label=lab)
             ax.set_xlabel(xl)
             ax.set_ylabel(yl)
-            ax.set_title(f"{name}: {fname.replace('_', ' ')}")
+            ax.set_title(f"{name}: {fname.replace('_', ' ')}" + (shear_title if fname in ("stress_strain", "volumetric_strain") else ""))
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=8)
             fig.tight_layout()
