@@ -30,6 +30,7 @@ from __future__ import annotations
 import importlib
 import json
 import math
+import numbers
 import re
 import tomllib
 import types
@@ -38,6 +39,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import annotated_types
+import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, GetCoreSchemaHandler, ValidationError, ValidationInfo
 from pydantic_core import PydanticCustomError, core_schema
 
@@ -60,10 +62,27 @@ _TIGHT = "grainpress_tight"
 
 
 def _integral(value: Any) -> Any:
-    """An integral float (``4e7`` in TOML is a float) as the int it names; others as they are."""
-    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+    """An integral float (``4e7`` in TOML is a float) or a numpy integer as the int it
+    names; others (booleans included, which the strict int refuses) as they are."""
+    if isinstance(value, (bool, np.bool_)):
+        return value
+    if isinstance(value, (float, np.floating)) and math.isfinite(value) and float(value).is_integer():
+        return int(value)
+    if isinstance(value, numbers.Integral):
         return int(value)
     return value
+
+
+def _real(value: Any) -> Any:
+    """A numpy boolean is refused for a number (the strict float would take it)."""
+    if isinstance(value, np.bool_):
+        raise PydanticCustomError("float_type", "Input should be a valid number, not a boolean")
+    return value
+
+
+def _boolean(value: Any) -> Any:
+    """A numpy boolean as the bool it is (the strict bool takes Python booleans only)."""
+    return bool(value) if isinstance(value, np.bool_) else value
 
 
 def _no_control_characters(value: str) -> str:
@@ -82,8 +101,9 @@ def _tighten(node: Any) -> Any:
     """The core schema with booleans and numbers kept apart and strings free of control
     characters: ``float`` strict (an int is still a float, a bool or a string is not),
     ``bool`` strict (no 0/1, no "true"), ``int`` strict after turning an integral float
-    into its int (``4e7`` is 40000000, ``2.5``, ``true`` and ``"3"`` are refused), every
-    ``str`` checked by :func:`_no_control_characters`.  NaN and infinity are refused by
+    into its int (``4e7`` is 40000000, ``2.5``, ``true`` and ``"3"`` are refused), numpy
+    scalars taken as the Python numbers and booleans they are, every ``str`` checked by
+    :func:`_no_control_characters`.  NaN and infinity are refused by
     ``allow_inf_nan=False`` in :class:`Model`'s config."""
     if isinstance(node, list):
         return [_tighten(x) for x in node]
@@ -95,7 +115,9 @@ def _tighten(node: Any) -> Any:
     out = {k: (v if k in _PLAIN_KEYS else _tighten(v)) for k, v in node.items()}
     kind = out.get("type")
     if kind in ("float", "bool"):
-        out["strict"] = True
+        inner = {**out, "strict": True, "metadata": {**(meta or {}), _TIGHT: True}}
+        return core_schema.no_info_before_validator_function(_real if kind == "float" else _boolean, inner,
+                                                             metadata={_TIGHT: True})
     elif kind == "int":
         inner = {**out, "strict": True, "metadata": {**(meta or {}), _TIGHT: True}}
         return core_schema.no_info_before_validator_function(_integral, inner, metadata={_TIGHT: True})
@@ -136,12 +158,18 @@ def _check_written_path(value: str, info: ValidationInfo) -> str:
     return value
 
 
+class PathRole(str):
+    """Marker in the metadata of :data:`OutputPath` ("written") and :data:`InputPath`
+    ("read") fields, for tools that list a scenario's files (pydantic ignores it)."""
+
+
 #: a name that becomes a directory or file name: no separators, no '..', no control characters
 Name = Annotated[str, Field(min_length=1, max_length=200), AfterValidator(_check_name)]
 #: a path the run writes: in files relative and without '..' (under the run directory or --write-root)
-OutputPath = Annotated[str, Field(min_length=1, max_length=4096), AfterValidator(_check_written_path)]
+OutputPath = Annotated[str, Field(min_length=1, max_length=4096), AfterValidator(_check_written_path),
+                       PathRole("written")]
 #: a path the run reads (anywhere readable; checked for existence and format before use)
-InputPath = Annotated[str, Field(min_length=1, max_length=4096)]
+InputPath = Annotated[str, Field(min_length=1, max_length=4096), PathRole("read")]
 
 
 class OutputSettings(Model):
@@ -171,7 +199,10 @@ def _format_location(loc: tuple[Any, ...]) -> str:
         if isinstance(item, int):
             parts.append(f"[{item}]")
         else:
-            parts.append(("." if parts else "") + str(item))
+            text = str(item)
+            if control_character(text) is not None:  # a key with control characters, shown escaped
+                text = repr(text)
+            parts.append(("." if parts else "") + text)
     return "".join(parts) or "(top level)"
 
 
@@ -461,14 +492,26 @@ def load_scenario(path: str | Path) -> Model:
     return parse_scenario(text, source=str(path))
 
 
-def parse_scenario(text: str, source: str = "scenario") -> Model:
-    """Validate TOML text (a file: written paths confined); syntax errors name the line and column."""
+def toml_loads(text: str, source: str = "scenario") -> dict[str, Any]:
+    """``tomllib.loads`` with every failure a ScenarioError naming ``source`` and the line:
+    syntax errors, integers too long to convert (more than 4300 digits), nesting deeper
+    than the parser's recursion allows."""
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         where = f", after line {len(text.splitlines())}" if "end of document" in str(exc) else ""
         raise ScenarioError(f"{source}: TOML syntax error: {exc}{where}") from None
-    return scenario_from_dict(data, source, confine_paths=True)
+    except ValueError as exc:  # int("1" * 5000): Python's limit on integer digits
+        line = next((i for i, ln in enumerate(text.splitlines(), 1) if re.search(r"\d{4000,}", ln)), None)
+        raise ScenarioError(f"{source}: TOML value {'at line ' + str(line) + ' ' if line else ''}cannot be read: "
+                            f"{str(exc).split(';')[0]}") from None
+    except RecursionError:
+        raise ScenarioError(f"{source}: TOML arrays or inline tables are nested too deeply to be read") from None
+
+
+def parse_scenario(text: str, source: str = "scenario") -> Model:
+    """Validate TOML text (a file: written paths confined); syntax errors name the line and column."""
+    return scenario_from_dict(toml_loads(text, source), source, confine_paths=True)
 
 
 def preflight(scenario: Model) -> Model:
