@@ -226,10 +226,12 @@ class BondedScenario(Model):
 
     def preflight(self) -> None:
         """Before the specimen is generated: the memory of the grains and bonds."""
-        n = self.specimen.n_micro
+        sp = self.specimen
+        n = sp.n_micro + (sp.n_macro or 0)
         per = limits.BYTES_PER_BONDED_PARTICLE
-        limits.check_memory("specimen.n_micro", n * per, f"{n} grains with their bonds x ~{limits.format_bytes(per)}",
-                            hint="lower specimen.n_micro")
+        limits.check_memory("specimen.n_micro", n * per, f"{sp.n_micro} grains (specimen.n_micro) and "
+                            f"{sp.n_macro or 0} macro-voids (specimen.n_macro) x ~{limits.format_bytes(per)}",
+                            hint="lower specimen.n_micro or specimen.n_macro")
 
     def build(self) -> "BondedEngine":
         self.preflight()

@@ -53,7 +53,6 @@ import logging
 import math
 import os
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -63,7 +62,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 from .. import limits
 from ..errors import GrainpressError, ScenarioError
 from ..paths import write_root as _write_root
-from ..scenario import KINDS, Model, Name, format_validation_error, normalized, preflight, scenario_from_dict
+from ..scenario import KINDS, Model, Name, format_validation_error, normalized, preflight, scenario_from_dict, toml_loads
 
 _GRID = ("values", "linspace", "logspace")
 _RANDOM = ("uniform", "loguniform", "integers", "choice")
@@ -189,18 +188,18 @@ def _below(path: Path, root: Path) -> bool:
         return False
 
 
-def _read_toml(path: Path, what: str) -> tuple[dict[str, Any], str]:
+def _read_toml(path: Path, what: str, field: str = "") -> tuple[dict[str, Any], str]:
+    """The TOML table and text of ``path``; ScenarioError naming ``field`` (if any) and the
+    file when it is not UTF-8 text, cannot be read or is not TOML (with the line)."""
+    head = f"{field}: " if field else ""
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}); a {what} is a TOML file") from None
+        raise ScenarioError(f"{head}{what} {str(path)!r} is not UTF-8 text (byte {exc.start}); a {what} is a TOML "
+                            f"file") from None
     except OSError as exc:
-        raise ScenarioError(f"{what} {str(path)!r} cannot be read ({exc.strerror or exc})") from None
-    try:
-        return tomllib.loads(text), text
-    except tomllib.TOMLDecodeError as exc:
-        where = f", after line {len(text.splitlines())}" if "end of document" in str(exc) else ""
-        raise ScenarioError(f"{path}: TOML syntax error: {exc}{where}") from None
+        raise ScenarioError(f"{head}{what} {str(path)!r} cannot be read ({exc.strerror or exc})") from None
+    return toml_loads(text, f"{head}{path}"), text
 
 
 def load_campaign(path: str | Path, write_root: str | Path | None = None) -> Campaign:
@@ -225,7 +224,7 @@ def campaign_from_dict(data: dict[str, Any], root: Path = Path("."), source: str
         base_path = root / spec.base
         if not base_path.is_file():
             raise ScenarioError(f"{source}: base: scenario file {str(base_path)!r} does not exist or is not a file")
-        base, _ = _read_toml(base_path, "base scenario")
+        base, _ = _read_toml(base_path, "base scenario", f"{source}: base")
     else:
         base = copy.deepcopy(spec.base)
     return Campaign(spec, base, root, source, text, write_root=write_root)
@@ -292,20 +291,39 @@ def plan_runs(campaign: Campaign) -> list[dict[str, Any]]:
     return planned
 
 
+def check_campaign(campaign: Campaign) -> list[dict[str, Any]]:
+    """The validation entry point of a campaign: every planned run validated
+    (:func:`plan_runs`) and preflighted (read files, memory, step counts, written paths
+    under its run directory or the write root), as :func:`sweep` does before it submits
+    anything; returns the plans.  Nothing is written or run."""
+    plans = plan_runs(campaign)
+    root = None if campaign.write_root is None else str(campaign.write_root)
+    for plan in plans:
+        with _write_root(root or plan["run_dir"]):
+            try:
+                preflight(scenario_from_dict(plan["scenario"]))
+            except ScenarioError as exc:
+                label = ", ".join(f"{k}={v!r}" for k, v in plan["parameters"].items()) or "base"
+                raise ScenarioError(f"{campaign.source}: run {plan['run_id']} ({label}, repeat {plan['repeat']}): "
+                                    f"{exc}") from None
+    return plans
+
+
 def _check_plan_size(campaign: Campaign, params: dict[str, ParameterSpec]) -> None:
     """Refuse, before any value is computed, a plan with more than MAX_CAMPAIGN_RUNS runs or
-    more memory than available (the message names the largest grid axis)."""
+    more memory than available (the message names the largest factor: a grid axis, the
+    points, samples or repeats)."""
     s = campaign.settings
     sizes = {k: p.grid_size() for k, p in params.items() if not p.random}
-    n = len(campaign.spec.points or [{}]) * math.prod(sizes.values()) * (s.samples if any(
-        p.random for p in params.values()) else 1) * s.repeats
+    random = any(p.random for p in params.values())
+    factors = {f"parameters.{k}": v for k, v in sizes.items()}
+    factors.update({"points": len(campaign.spec.points or [{}]), "campaign.samples": s.samples if random else 1,
+                    "campaign.repeats": s.repeats})
+    n = math.prod(factors.values())
     if n <= 1:
         return
-    axis = max(sizes, key=sizes.get) if sizes else None
-    field = f"parameters.{axis}" if axis and sizes[axis] > 1 else "campaign.repeats"
-    how = " x ".join([f"{len(campaign.spec.points)} points"] * bool(campaign.spec.points)
-                     + [f"{v} ({k})" for k, v in sizes.items()] + [f"{s.samples} samples"] * (s.samples > 1)
-                     + [f"{s.repeats} repeats"] * (s.repeats > 1))
+    field = max(factors, key=factors.get)  # the largest factor of the product
+    how = " x ".join(f"{v} ({k})" for k, v in factors.items() if v > 1)
     if n > limits.MAX_CAMPAIGN_RUNS:
         raise ScenarioError(f"{campaign.source}: {field}: the campaign plans {n:.4g} runs ({how}); at most "
                             f"{limits.MAX_CAMPAIGN_RUNS} runs are allowed")
@@ -432,16 +450,8 @@ def sweep(campaign: Campaign | str | Path, *, scheduler: str | None = None, work
 
     if not isinstance(campaign, Campaign):
         campaign = load_campaign(campaign)
-    plans = plan_runs(campaign)
+    plans = check_campaign(campaign)
     root = None if campaign.write_root is None else str(campaign.write_root)
-    for plan in plans:  # files, memory, step counts: refused before anything is submitted
-        with _write_root(root or plan["run_dir"]):
-            try:
-                preflight(scenario_from_dict(plan["scenario"]))
-            except ScenarioError as exc:
-                label = ", ".join(f"{k}={v!r}" for k, v in plan["parameters"].items()) or "base"
-                raise ScenarioError(f"{campaign.source}: run {plan['run_id']} ({label}, repeat {plan['repeat']}): "
-                                    f"{exc}") from None
     out = campaign.output
     try:
         out.mkdir(parents=True, exist_ok=True)
