@@ -54,7 +54,7 @@ MAX_SLOTS = 4
 #: slot record columns (float array (NB, MAX_SLOTS, NCOL))
 C_XI, C_GAP, C_FN, C_FT, C_NX, C_NY, C_TX, C_TY, C_DFRIC, C_STICK = range(10)
 NCOL = 10
-#: code of an empty contact slot
+#: code of an empty contact slot (the kernels read it as a compile-time constant)
 EMPTY = -(2 ** 62)
 
 
@@ -348,7 +348,7 @@ def narrow_phase(x, x_prev, boundary_nodes, boundary_ptr, bnd_particle, l0, bbox
 
     bbox: the (Np, 8) table of :func:`bounding_boxes` (column 7 starts the search).
     old_code/old_ft: previous slots (tangential history); code (NB,S) int64 master code
-    (particle q and image shift s: q*9 + s; wall w: -(w+1); empty slot: -2**62),
+    (particle q and image shift s: q*9 + s; wall w: -(w+1); empty slot: EMPTY),
     node_a/node_b (NB,S) master segment nodes, rec (NB,S,NCOL).  On entry the output
     buffers must hold a valid slot table (e.g. from an earlier call, or all slots EMPTY
     with zero records): only the slots that held a contact are zeroed when they fall
@@ -360,9 +360,9 @@ def narrow_phase(x, x_prev, boundary_nodes, boundary_ptr, bnd_particle, l0, bbox
     for s_ in prange(NB):
         used = 0  # bit k: slot k of this buffer held a contact (the others are already zero)
         for k in range(code.shape[1]):
-            if code[s_, k] != -(2 ** 62):
+            if code[s_, k] != EMPTY:
                 used |= 1 << k
-            code[s_, k] = -(2 ** 62)
+            code[s_, k] = EMPTY
         node = boundary_nodes[s_]
         p = bnd_particle[s_]
         px = x[node, 0]
@@ -511,7 +511,7 @@ def scatter_contact_forces(boundary_nodes, code, node_a, node_b, rec, l0, eps_n,
         node = boundary_nodes[s_]
         for k in range(code.shape[1]):
             cd = code[s_, k]
-            if cd == -(2 ** 62):
+            if cd == EMPTY:
                 break
             fn = rec[s_, k, C_FN]
             ft = rec[s_, k, C_FT]
@@ -557,7 +557,7 @@ def contact_tangent_coo(x, boundary_nodes, code, node_a, node_b, rec, l0, eps_n,
     cnt = 0
     for s_ in range(NB):
         for k in range(code.shape[1]):
-            if code[s_, k] == -(2 ** 62):
+            if code[s_, k] == EMPTY:
                 break
             cnt += 1
     rows = np.empty(cnt * 36, dtype=np.int64)
@@ -575,7 +575,7 @@ def contact_tangent_coo(x, boundary_nodes, code, node_a, node_b, rec, l0, eps_n,
     for s_ in range(NB):
         for k in range(code.shape[1]):
             cd = code[s_, k]
-            if cd == -(2 ** 62):
+            if cd == EMPTY:
                 break
             r = rec[s_, k]
             nx, ny, tx, ty = r[C_NX], r[C_NY], r[C_TX], r[C_TY]
