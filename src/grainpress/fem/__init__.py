@@ -9,16 +9,27 @@ Modules, in the order a step uses them:
   (locking-free at nu = 0.495), forces, stresses, tangent;
 * :mod:`~grainpress.fem.contact` -- node-to-segment penalty contact, Coulomb friction,
   walls, periodic images, cell-grid broad phase;
-* :mod:`~grainpress.fem.solvers` -- :class:`FemSystem`: explicit central differences and
-  implicit Newton-Raphson, energies and outputs;
+* :mod:`~grainpress.fem.state` -- :class:`FemState`: the state as dataclasses (nodes,
+  viscoelastic history, contact history, walls and cell, forces, clock, energies) and
+  its versioned checkpoint;
+* :mod:`~grainpress.fem.system` -- :class:`FemAssembly`: forces, tangent, masses, stable
+  step, boundary motion, energies (no time stepping);
+* :mod:`~grainpress.fem.explicit` -- :class:`ExplicitSolver`, central differences;
+* :mod:`~grainpress.fem.implicit` -- :class:`ImplicitSolver`, Newton-Raphson load steps;
+* :mod:`~grainpress.fem.outputs` -- particle table, contacts, packing fraction;
+* :mod:`~grainpress.fem.solvers` -- :class:`FemSystem`, one facade over the parts above;
 * :mod:`~grainpress.fem.scenario` -- the ``fem`` scenario and :class:`FemEngine`;
 """
 
+from .explicit import ExplicitSolver
+from .implicit import ImplicitSolver
 from .materials import Material
 from .mesh import (FemMesh, assemble_disks, hexagonal_lattice_cell, mesh_quality, random_box_packing,
                    random_periodic_packing, square_lattice_cell)
-from .solvers import ContactSettings, FemSystem, Walls
+from .solvers import FemSystem
+from .state import FemState
+from .system import ContactSettings, FemAssembly, Walls
 
-__all__ = ["ContactSettings", "FemMesh", "FemSystem", "Material", "Walls", "assemble_disks",
-           "hexagonal_lattice_cell", "mesh_quality", "random_box_packing", "random_periodic_packing",
-           "square_lattice_cell"]
+__all__ = ["ContactSettings", "ExplicitSolver", "FemAssembly", "FemMesh", "FemState", "FemSystem", "ImplicitSolver",
+           "Material", "Walls", "assemble_disks", "hexagonal_lattice_cell", "mesh_quality", "random_box_packing",
+           "random_periodic_packing", "square_lattice_cell"]

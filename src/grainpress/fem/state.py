@@ -177,9 +177,10 @@ class FemState:
         return out
 
     def load_checkpoint(self, data: dict[str, Any]) -> None:
-        """Replace the state by the checkpoint ``data`` (from :meth:`to_checkpoint`),
-        checking its version, that every field is there and the array shapes of this
-        assembly."""
+        """Replace the state by the checkpoint ``data`` (from :meth:`to_checkpoint`), in
+        place (the groups are kept, their fields replaced), checking first its version,
+        that every field is there and the array shapes of this assembly
+        (:class:`~grainpress.errors.ScenarioError`, nothing replaced)."""
         version = data.get(VERSION_KEY, 0)
         try:
             version = int(version)
@@ -193,6 +194,7 @@ class FemState:
         missing = [f.name for _, g in self.groups() for f in dataclasses.fields(g) if f.name not in data]
         if missing:
             raise ScenarioError(f"checkpoint: missing FEM state fields {missing}")
+        new = []  # everything checked before anything is replaced
         for _, g in self.groups():
             for f in dataclasses.fields(g):
                 cur = getattr(g, f.name)
@@ -201,9 +203,11 @@ class FemState:
                     if arr.shape != cur.shape:
                         raise ScenarioError(f"checkpoint: {f.name} has shape {arr.shape}, "
                                             f"the scenario builds {cur.shape}")
-                    setattr(g, f.name, arr.copy())
+                    new.append((g, f.name, arr.copy()))
                 else:
-                    setattr(g, f.name, type(f.default)(data[f.name]))
+                    new.append((g, f.name, type(f.default)(data[f.name])))
+        for g, name, value in new:
+            setattr(g, name, value)
 
 
 def _field_groups() -> dict[str, str]:
