@@ -885,17 +885,19 @@ class LabEngine(SimulationClock):
             # a peak only if the test went on to larger strains (at a lower stress); the
             # largest stress at the end of loading (or where unloading began) is not one
             reached = bool(np.any(r["eps_z"][i + 1:] > r["eps_z"][i] + PEAK_STRAIN_MARGIN))
+            sl = 0.5 * (r["sigma_x"][i] + r["sigma_y"][i])
+            phi = None
+            if np.isfinite(sl) and sl > 0:
+                ratio = r["sigma_z"][i] / sl
+                phi = float(np.degrees(np.arcsin((ratio - 1) / (ratio + 1))))
             out.update(max_axial_stress_pa=float(r["sigma_z"][i]), axial_strain_at_max=float(r["eps_z"][i]),
+                       eta_at_max=float(r["eta"][i]), friction_angle_at_max_deg=phi,
                        peak_reached=reached, max_inertial_number=float(np.nanmax(r["inertial_number"])))
             out.update(peak_axial_stress_pa=None, axial_strain_at_peak=None, eta_at_peak=None,
                        peak_friction_angle_deg=None)
             if reached:
                 out.update(peak_axial_stress_pa=float(r["sigma_z"][i]), axial_strain_at_peak=float(r["eps_z"][i]),
-                           eta_at_peak=float(r["eta"][i]))
-                sl = 0.5 * (r["sigma_x"][i] + r["sigma_y"][i])
-                if np.isfinite(sl) and sl > 0:
-                    ratio = r["sigma_z"][i] / sl
-                    out["peak_friction_angle_deg"] = float(np.degrees(np.arcsin((ratio - 1) / (ratio + 1))))
+                           eta_at_peak=float(r["eta"][i]), peak_friction_angle_deg=phi)
         if self.probe_results:
             pr = np.array(self.probe_results)
             out.update(probe_alpha_deg=float(pr[-1, 0]), second_order_work=float(pr[-1, 1]),
