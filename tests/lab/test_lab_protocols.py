@@ -54,7 +54,7 @@ def test_triaxial_peak_friction_angle_follows_interparticle_friction():
                        {"type": "triaxial", "axial_strain": 0.08, "strain_rate": 0.05}],
                       count=200, friction_angle=fa, seed=seed).build()
             run(eng, 2000)
-            vals.append((eng.summary()["peak_friction_angle_deg"], _plateau_friction_angle(eng),
+            vals.append((eng.summary()["friction_angle_at_max_deg"], _plateau_friction_angle(eng),
                          eng.summary()["max_inertial_number"]))
         peak[fa] = np.mean([v[0] for v in vals])
         plateau[fa] = np.mean([v[1] for v in vals])
