@@ -43,6 +43,7 @@ import contextlib
 import hashlib
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -92,9 +93,9 @@ class Progress:
     """Progress of a run (or a sweep): a bar on a terminal, periodic log lines otherwise.
 
     On a terminal (the stream, stderr by default, and stdout are both ttys) a ``tqdm`` bar
-    with the percentage, the step count and rate, the simulated time, ETA and elapsed
-    time, redrawn at most every ``interval`` seconds (0.25 s); log records and messages
-    are written above it.  Otherwise (a batch job, a pipe, a file) one plain line every
+    with the percentage, the step count and rate, the simulated time and ETA, redrawn at
+    most every ``interval`` seconds (0.25 s); log records and messages are written above
+    it (a terminal that reports no size gets 100 x 24).  Otherwise (a batch job, a pipe, a file) one plain line every
     ``interval`` seconds (10 s): ``[HH:MM:SS] label: 12,000 steps, t = ..., 3.1e+03
     steps/s,  40.0% ETA 0:00:06, elapsed 0:00:04``.  The fraction comes from the engine
     (``engine.progress`` or ``step / engine.total_steps``); without one, the count and
@@ -129,8 +130,16 @@ class Progress:
             total, initial = _BAR_TICKS, int(round(fraction * _BAR_TICKS))
         else:
             total, initial = None, 0
+        # the terminal's size as it changes; a fixed 100 x 24 where it reads as 0 (some
+        # pseudo-terminals: tqdm would hide the bar) or cannot be read (no terminal at all)
+        try:
+            size = os.get_terminal_size(self.stream.fileno())
+            dynamic = size.columns > 0 and size.lines > 0
+        except (AttributeError, OSError, ValueError):
+            dynamic = False
         self._bar = tqdm(total=total, initial=initial, file=self.stream, desc=self.label,
-                         bar_format=self._bar_format(total is not None, ""), dynamic_ncols=True, mininterval=0.0,
+                         bar_format=self._bar_format(total is not None, ""), dynamic_ncols=dynamic,
+                         ncols=None if dynamic else 100, nrows=None if dynamic else 24, mininterval=0.0,
                          leave=True, disable=False)
 
     @staticmethod
@@ -154,7 +163,8 @@ class Progress:
             f0 = self._frac0 or 0.0
             eta = elapsed * (1.0 - fraction) / (fraction - f0) if fraction > f0 else math.inf
             parts.append(f"ETA {format_duration(eta)}" if bar else f"{100 * fraction:5.1f}% ETA {format_duration(eta)}")
-        parts.append(f"elapsed {format_duration(elapsed)}")
+        if not bar:  # the bar is short of room; the log line has it
+            parts.append(f"elapsed {format_duration(elapsed)}")
         return ", ".join(parts)
 
     def update(self, count: int, fraction: float | None = None, extra: str = "", force: bool = False) -> None:
@@ -392,7 +402,7 @@ class _Driver:
             if (ce and step % ce == 0) or (cs and time.monotonic() - self.last_checkpoint_time >= cs):
                 self.checkpoint()
             if self.progress:
-                self.progress.update(step, _fraction(e), extra=f"t = {e.time:.6g} s")
+                self.progress.update(step, _fraction(e), extra=f"t = {e.time:.4g} s")
         return self._finish()
 
     def _interrupt(self, reason: str) -> RunResult:
@@ -415,7 +425,7 @@ class _Driver:
         path = self.checkpoint()
         self.series.close()
         if self.progress:
-            self.progress.update(e.step, _fraction(e), extra=f"t = {e.time:.6g} s", force=True)
+            self.progress.update(e.step, _fraction(e), extra=f"t = {e.time:.4g} s", force=True)
             self.progress.close()
         summary = write_outputs(e, self.rd, self.out.report)
         md = self._session_metadata("complete")
