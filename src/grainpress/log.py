@@ -66,12 +66,17 @@ class ProgressAwareHandler(logging.Handler):
 
 def configure_logging(quiet: bool = False, stream: TextIO | None = None) -> logging.Logger:
     """What the command line does: INFO and above (WARNING and above with ``quiet``) to
-    stderr through :class:`ProgressAwareHandler`; replaces a handler set by an earlier call."""
+    stderr through :class:`ProgressAwareHandler`; replaces a handler set by an earlier call.
+    Python warnings of the libraries (numpy, numba, ...) are captured and go the same way,
+    so that none lands inside the progress bar either."""
     logger = get_logger()
-    for h in list(logger.handlers):
-        if isinstance(h, ProgressAwareHandler):
-            logger.removeHandler(h)
-    logger.addHandler(ProgressAwareHandler(stream))
+    for name in (NAME, "py.warnings"):
+        target = logging.getLogger(name)
+        for h in list(target.handlers):
+            if isinstance(h, ProgressAwareHandler):
+                target.removeHandler(h)
+        target.addHandler(ProgressAwareHandler(stream))
+        target.propagate = False
     logger.setLevel(logging.WARNING if quiet else logging.INFO)
-    logger.propagate = False
+    logging.captureWarnings(True)
     return logger

@@ -203,13 +203,18 @@ def test_progress_lines():
         p.start(0, 0.0)
         p.update(10, 0.1)
         logging.getLogger("grainpress.lab").warning("stage 0: a warning")
+        logging.getLogger("py.warnings").warning("numpy.py:1: RuntimeWarning: a library's warning")
         p.update(20, 0.2)
         p.close()
     finally:
-        for h in list(logger.handlers):
-            logger.removeHandler(h)
+        logging.captureWarnings(False)
+        for name in ("grainpress", "py.warnings"):
+            for h in list(logging.getLogger(name).handlers):
+                logging.getLogger(name).removeHandler(h)
+            logging.getLogger(name).propagate = True
     lines = out.getvalue().split("\n")
     assert "grainpress: warning: stage 0: a warning" in [ln.split("\r")[-1] for ln in lines]
+    assert "grainpress: warning: numpy.py:1: RuntimeWarning: a library's warning" in [ln.split("\r")[-1] for ln in lines]
     assert not any("warning" in ln and "%|" in ln.split("\r")[-1] for ln in lines)
     assert runner.format_duration(3725) == "1:02:05" and runner.format_duration(float("inf")) == "?"
 
