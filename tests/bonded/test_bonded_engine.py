@@ -258,3 +258,18 @@ def test_bond_coordination_target_selects_the_closest_pairs():
     d["bonds"]["coordination"] = base.c_std + 1.0
     with pytest.raises(ScenarioError, match="bonds.coordination"):
         scenario_from_dict(d).build()
+
+
+def test_no_stress_free_count_names_the_jammed_trials(monkeypatch):
+    """When every macro-void count jams (the overlap check fires during growth) or leaves
+    too much stress, the error lists the trials, 'jammed' for the former (it once failed
+    to format the message: round(inf))."""
+    from grainpress.bonded import specimen as bs
+    from grainpress.errors import SimulationError
+
+    def jam(*a, **k):
+        raise SimulationError("overlap")
+
+    monkeypatch.setattr(bs, "generate", jam)
+    with pytest.raises(ScenarioError, match="jammed"):
+        bs.generate_largest_stress_free(0, 80, 0.7, 4e-3, max_trials=2)

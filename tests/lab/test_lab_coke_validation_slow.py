@@ -33,9 +33,10 @@ def test_coke_s1_reduced(tmp_path):
     # denser packing (0.44 at 3000, measured) and 1000 spheres have more wall: 0.42-0.49
     assert 0.42 < s["initial_porosity"] < 0.49
     # paper: plateau at 203 kPa; 1000 spheres fluctuate more: within 20%
-    assert s["peak_axial_stress_pa"] == pytest.approx(203e3, rel=0.2)
+    # (the largest axial stress: the summary's peak is null where the test never softens)
+    assert s["max_axial_stress_pa"] == pytest.approx(203e3, rel=0.2)
     # stress ratio near the peak: paper 0.69-0.74 at B1/C1
-    assert 0.55 < s["eta_at_peak"] < 0.9
+    assert 0.55 < s["eta_at_max"] < 0.9
     assert s["max_inertial_number"] < 1e-3
     # isotropic state (paper, Fig. 14a, A1: positive second-order work in every direction).
     # Only the directions that do not unload the specimen are asserted: from our packing

@@ -176,4 +176,5 @@ def generate_largest_stress_free(rng_seed: int, n_micro: int, porosity: float, m
             spec.report["macro_count_trials"] = tried
             return spec
     raise ScenarioError(f"specimen: no macro-void count in {[t[0] for t in tried]} left a residual stress below "
-                        f"{residual_limit} Pa (got {[round(t[1]) for t in tried]} Pa); lower pack_porosity_start")
+                        f"{residual_limit} Pa (got {[round(t[1]) if math.isfinite(t[1]) else 'jammed' for t in tried]} Pa); "
+                        f"lower pack_porosity_start")
