@@ -40,7 +40,7 @@ from typing import Annotated, Any, Literal, Union
 
 import annotated_types
 import numpy as np
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, GetCoreSchemaHandler, ValidationError, ValidationInfo
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, GetCoreSchemaHandler, ValidationError, ValidationInfo, model_validator
 from pydantic_core import PydanticCustomError, core_schema
 
 from .errors import ScenarioError
@@ -141,6 +141,26 @@ class Model(BaseModel):
     @classmethod
     def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler) -> core_schema.CoreSchema:
         return _tighten(handler(source))
+
+
+class StepCountedScenario(Model):
+    """Base of a scenario whose time step and end give a step count: a run that could not
+    end (a time step far below the stable one, or more steps than :mod:`grainpress.limits`
+    allows) is refused at validation with the estimate that ``_steps_problem`` returns;
+    the engine checks the exact count again once the time step is known."""
+
+    @model_validator(mode="after")
+    def _reasonable_steps(self):
+        try:
+            problem = self._steps_problem()
+        except ArithmeticError:  # an estimate out of float range: the engine checks the exact count
+            problem = None
+        if problem:
+            raise ValueError(problem)
+        return self
+
+    def _steps_problem(self) -> str | None:
+        return None
 
 
 def _check_name(value: str) -> str:

@@ -58,7 +58,7 @@ from ..dem.walls import CylinderWall, PlaneWall
 from .. import limits
 from ..engine import SimulationClock
 from ..errors import ScenarioError
-from ..scenario import Model, RunSettings
+from ..scenario import Model, RunSettings, StepCountedScenario
 from . import specimen as spm
 
 
@@ -177,7 +177,7 @@ def gap_for_coordination(position: np.ndarray, radius: np.ndarray, coordination:
     return float(np.partition(d, want - 1)[want - 1])
 
 
-class BondedScenario(Model):
+class BondedScenario(StepCountedScenario):
     """Oedometric compression of a bonded porous specimen (module docstring)."""
 
     kind: Literal["bonded"] = "bonded"
@@ -194,16 +194,6 @@ class BondedScenario(Model):
         sp, m, ld = self.specimen, self.material, self.loading
         mass = m.density * 4.0 / 3.0 * math.pi * (0.5 * sp.d_max) * (0.5 * sp.d_max) * (0.5 * sp.d_max)
         return 10.0 * ld.dt_safety * math.sqrt(ld.density_scaling) * math.sqrt(mass / min(m.kn, m.ks))
-
-    @model_validator(mode="after")
-    def _reasonable_steps(self):
-        try:
-            problem = self._steps_problem()
-        except ArithmeticError:  # an estimate out of float range: the engine checks the exact count
-            problem = None
-        if problem:
-            raise ValueError(problem)
-        return self
 
     def _steps_problem(self) -> str | None:
         ld = self.loading

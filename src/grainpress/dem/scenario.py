@@ -51,7 +51,7 @@ from .. import limits
 from ..engine import SimulationClock
 from ..errors import ScenarioError
 from ..paths import read_xyzr_checked
-from ..scenario import InputPath, Model, RunSettings
+from ..scenario import InputPath, Model, RunSettings, StepCountedScenario
 from .packing import load_xyzr, place_random, random_radii
 from .simulation import ENERGY_KEYS, Simulation
 from .state import Material, Particles
@@ -174,7 +174,7 @@ class EndSpec(Model):
         return self
 
 
-class DemScenario(Model):
+class DemScenario(StepCountedScenario):
     """A DEM run: particles, material, domain and walls, integration, end condition."""
 
     kind: Literal["dem"] = "dem"
@@ -206,16 +206,6 @@ class DemScenario(Model):
                 return None
             k_max, k_min = kn, 0.5 * kn
         return math.sqrt(m / k_max), math.sqrt(m / k_min)
-
-    @model_validator(mode="after")
-    def _reasonable_steps(self):
-        try:
-            problem = self._steps_problem()
-        except ArithmeticError:  # an estimate out of float range: the engine checks the exact count
-            problem = None
-        if problem:
-            raise ValueError(problem)
-        return self
 
     def _steps_problem(self) -> str | None:
         """A time step so small that the run cannot end is refused with the step count

@@ -44,7 +44,7 @@ from pydantic import Field, model_validator
 
 from .. import limits
 from ..errors import ScenarioError
-from ..scenario import Model, RunSettings
+from ..scenario import Model, RunSettings, StepCountedScenario
 from .materials import Material
 from .mesh import (assemble_disks, hexagonal_lattice_cell, mesh_quality, random_box_packing,
                    random_periodic_packing, square_lattice_cell)
@@ -160,7 +160,7 @@ class FemLoadingTable(Model):
     max_time: float = Field(1e9, gt=0, description="simulated time limit [s]")
 
 
-class FemScenario(Model):
+class FemScenario(StepCountedScenario):
     """Scenario of the 2D finite-strain FEM engine (see the module docstring)."""
 
     kind: Literal["fem"]
@@ -214,16 +214,6 @@ class FemScenario(Model):
         lam = m.young * m.poisson / ((1.0 + m.poisson) * (1.0 - 2.0 * m.poisson))
         c = math.sqrt((lam + 2.0 * mu) / (m.density * s.mass_scaling))
         return s.dt_safety * max(h / c, s.target_dt)
-
-    @model_validator(mode="after")
-    def _reasonable_steps(self):
-        try:
-            problem = self._steps_problem()
-        except ArithmeticError:  # an estimate out of float range: the engine checks the exact count
-            problem = None
-        if problem:
-            raise ValueError(problem)
-        return self
 
     def _steps_problem(self) -> str | None:
         s, geo, load, m = self.solver, self.geometry, self.loading, self.material

@@ -80,7 +80,7 @@ from .. import limits
 from ..engine import SimulationClock
 from ..errors import ScenarioError
 from ..paths import active_write_root, check_state_file, load_npz, output_path, read_xyzr_checked
-from ..scenario import InputPath, Model, OutputPath, RunSettings
+from ..scenario import InputPath, Model, OutputPath, RunSettings, StepCountedScenario
 from ..log import get_logger
 from . import loading as ld
 
@@ -244,7 +244,7 @@ Stage = Annotated[Union[ConsolidateStage, TriaxialStage, OedometerStage, ProbeSt
                   Field(discriminator="type")]
 
 
-class LabScenario(Model):
+class LabScenario(StepCountedScenario):
     """A lab test: specimen preparation then stages (see the module docstring)."""
 
     kind: Literal["lab"]
@@ -284,16 +284,6 @@ class LabScenario(Model):
             return None
         m = mat.density * mat.density_scaling * 4.0 / 3.0 * math.pi * r**3
         return math.sqrt(m / (2.0 * mat.young * r)), math.sqrt(m / (mat.young * r))
-
-    @model_validator(mode="after")
-    def _reasonable_steps(self):
-        try:
-            problem = self._steps_problem()
-        except ArithmeticError:  # an estimate out of float range: the engine checks the exact count
-            problem = None
-        if problem:
-            raise ValueError(problem)
-        return self
 
     def _steps_problem(self) -> str | None:
         integ = self.integration
