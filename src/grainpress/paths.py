@@ -12,7 +12,9 @@ directory, as the coke workflow expects).  :func:`output_path` resolves a writte
 at the moment it is written and refuses one that leaves the root (through a symbolic link,
 say).  From Python (a scenario dict) a written path may also be absolute, and without an
 active write root (an engine built and stepped by hand) a relative one is relative to the
-working directory, as before.
+working directory, as before.  Inside :func:`no_writes` (what :func:`grainpress.simulate`
+sets, which runs a scenario in memory) every written path is refused, at the scenario's
+build, with a ScenarioError naming the field.
 
 Paths that a scenario **reads** (packings, state files) may point anywhere the user can
 read; :func:`read_xyzr_checked` and :func:`check_state_file` check existence and format
@@ -37,6 +39,7 @@ import numpy as np
 from .errors import ScenarioError
 
 _WRITE_ROOT: contextvars.ContextVar[Path | None] = contextvars.ContextVar("grainpress_write_root", default=None)
+_NO_WRITES: contextvars.ContextVar[str | None] = contextvars.ContextVar("grainpress_no_writes", default=None)
 _BIDI = set(range(0x202A, 0x202F)) | set(range(0x2066, 0x206A))
 
 
@@ -91,6 +94,17 @@ def write_root(path: str | Path | None) -> Iterator[Path | None]:
         _WRITE_ROOT.reset(token)
 
 
+@contextlib.contextmanager
+def no_writes(reason: str) -> Iterator[None]:
+    """Within the block, :func:`output_path` refuses every written path (check_only too,
+    so a scenario's build refuses it before any step), saying ``reason``."""
+    token = _NO_WRITES.set(reason)
+    try:
+        yield
+    finally:
+        _NO_WRITES.reset(token)
+
+
 def active_write_root() -> Path | None:
     """The write root set by :func:`write_root`, or None."""
     return _WRITE_ROOT.get()
@@ -107,12 +121,15 @@ def _inside(path: Path, root: Path) -> bool:
 
 def output_path(field: str, value: str | Path, check_only: bool = False) -> Path:
     """Where a written path of a scenario goes: under the active write root (refused,
-    naming ``field``, when it would leave it), else as given.  Creates the parent
-    directories unless ``check_only``."""
+    naming ``field``, when it would leave it), else as given; refused inside
+    :func:`no_writes`.  Creates the parent directories unless ``check_only``."""
     text = str(value)
     bad = control_character(text)
     if bad is not None:
         raise ScenarioError(f"{field}: must not contain control characters (found {bad[1]!r} at position {bad[0]})")
+    refused = _NO_WRITES.get()
+    if refused is not None:
+        raise ScenarioError(f"{field}: {text!r} would be written, but {refused}")
     p = Path(text)
     root = _WRITE_ROOT.get()
     if root is not None:
