@@ -19,9 +19,8 @@ The functions are imported on first use (``import grainpress`` and ``grainpress
 --version`` stay fast: pydantic, h5py and the engines are not loaded until needed).
 """
 
+from ._version import __version__
 from .errors import GrainpressError, RunDirectoryError, ScenarioError, SimulationError
-
-__version__ = "0.1.0"
 
 #: name -> the module that defines it, imported on first access
 _LAZY = {

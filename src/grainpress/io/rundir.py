@@ -22,7 +22,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
+from .._version import __version__
 from ..errors import RunDirectoryError
 from .atomic import remove_stale_temporaries, write_text_atomic
 from .checkpoint import list_checkpoints
