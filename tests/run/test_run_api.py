@@ -91,15 +91,16 @@ def test_simulate_max_steps_and_progress(tmp_path, monkeypatch):
 
     monkeypatch.chdir(tmp_path)
     d = reduced("layer/fig2b_multiple_collisions.toml")
+    (tmp_path / "layer.toml").write_text(to_toml(d), encoding="utf-8")
     stream = io.StringIO()
-    part = gp.simulate(d, max_steps=40, progress=Progress("x", stream=stream, interval=0.0, tty=False))
+    part = gp.simulate(str(tmp_path / "layer.toml"), max_steps=40, progress=Progress("x", stream=stream, interval=0.0, tty=False))
     assert part.status == "interrupted" and part.interrupted_by == "max_steps" and part.summary is None
     assert part.step == 40 and part.series["step"].tolist() == list(range(0, 41, 5))
     assert "x: " in stream.getvalue()
     full = gp.simulate(d)
     n = len(part.series["step"])
     assert_same_series(part.series, {k: v[:n] for k, v in full.series.items()})
-    assert files_under(tmp_path) == []
+    assert files_under(tmp_path) == ["layer.toml"]
 
 
 @pytest.mark.parametrize("what", ["save", "export"])
