@@ -99,7 +99,9 @@ def cmd_resume(args) -> int:
     rd = RunDir(args.run_dir)
     name = (rd.metadata().get("name") if rd.is_run() else None) or rd.path.name
     progress = runner.Progress(name) if not args.quiet else None
-    with write_root(args.write_root or args.run_dir):
+    # the run's files go where its first session put them, unless --write-root says otherwise
+    recorded = rd.metadata().get("write_root") if rd.is_run() else None
+    with write_root(args.write_root or recorded or args.run_dir):
         result = runner.resume(args.run_dir, progress=progress, keep_checkpoints=args.keep_checkpoints,
                                max_steps=args.max_steps, max_wall_seconds=args.max_wall_seconds, restart=args.restart)
     return _exit_code(result, args.quiet)

@@ -57,6 +57,7 @@ from .io.atomic import write_text_atomic
 from .io.checkpoint import find_latest_checkpoint, write_checkpoint
 from .io.rundir import RunDir, dumps_strict, environment_metadata, now_iso, prepare_run_dir
 from .log import get_logger
+from .paths import active_write_root
 from .io.series import SeriesWriter, read_series, truncate_series, write_series_csv
 from .io.snapshots import remove_snapshots_after, write_snapshot
 from .io.vtk import remove_vtk_after, snapshot_to_vtk, write_pvd_indexes
@@ -572,6 +573,9 @@ def run(scenario: Model | dict | str | Path, run_dir: str | Path, *, force: bool
     _apply_threads(model.run.threads)
     engine = model.build()
     rd = prepare_run_dir(run_dir, normalized(model), source_text, force=force)
+    root = active_write_root()
+    if root is not None and root.resolve() != rd.path.resolve():
+        rd.update_metadata(write_root=str(root.resolve()))  # resume writes there again (cli.cmd_resume)
     _start_session(rd, 0, engine)
     driver = _Driver(engine, model, rd, keep=keep_checkpoints, progress=_progress(progress, model.run.name),
                      max_steps=max_steps, max_wall_seconds=max_wall_seconds, handle_signals=handle_signals)

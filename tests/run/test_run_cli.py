@@ -143,3 +143,24 @@ def test_max_steps_exit_code_and_resume(tmp_path, toy_kind, capsys):
     assert load_run(d).status == "complete"
     assert cli.main(["resume", str(d), "-q"]) == 2
     assert "already complete" in capsys.readouterr().err
+
+
+def test_resume_writes_where_the_first_session_wrote(tmp_path, monkeypatch):
+    """A run started with --write-root and stopped (--max-steps) records the root; resume
+    without the flag writes the save stage's file there too, not under the run directory."""
+    scenario = {"kind": "lab", "run": {"name": "wr", "seed": 1},
+                "specimen": {"count": 60, "porosity": 0.7},
+                "material": {"density_scaling": 2000.0},
+                "stages": [{"type": "consolidate", "pressure": 5e4},
+                           {"type": "save", "file": "states/end.npz"}]}
+    path = tmp_path / "wr.toml"
+    path.write_text(to_toml(scenario))
+    root = tmp_path / "root"
+    root.mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["run", str(path), "-q", "--write-root", str(root), "--max-steps", "50"]) != 0
+    md = json.loads((tmp_path / "runs" / "wr" / "metadata.json").read_text())
+    assert md["status"] == "interrupted" and md["write_root"] == str(root.resolve())
+    assert cli.main(["resume", str(tmp_path / "runs" / "wr"), "-q"]) == 0
+    assert (root / "states" / "end.npz").is_file()
+    assert not (tmp_path / "runs" / "wr" / "states").exists()
