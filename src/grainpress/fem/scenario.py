@@ -43,7 +43,6 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from .. import limits
-from ..errors import ScenarioError
 from ..scenario import Model, RunSettings, StepCountedScenario
 from .materials import Material
 from .mesh import (assemble_disks, hexagonal_lattice_cell, mesh_quality, random_box_packing,

@@ -301,7 +301,7 @@ class LabScenario(StepCountedScenario):
                 f"{bounds[0]:.3g} s for these spheres): the stages (up to {span:g} s of simulated time) could need "
                 f"{span / integ.dt:.3g} steps; give dt_safety (0.3-0.5) instead")
         dt = integ.dt if integ.dt is not None else integ.dt_safety * bounds[1]
-        sp, mat = self.specimen, self.material
+        mat = self.material
         how = (f"integration.dt = {dt:g} s" if integ.dt is not None else
                f"dt <= {dt:.3g} s: integration.dt_safety = {integ.dt_safety:g} x the critical step of "
                f"specimen.radius (radius_min, classes), material.density = {mat.density:g} kg/m3 x "

@@ -80,7 +80,7 @@ def write_report(run_dir: str | Path, figures: list[str] | None = None,
         for name in figure_names:
             if (rd.path / name).is_file():
                 lines += [f"![{Path(name).stem}]({name})", ""]
-    files = [f"- `series.h5` / `series.csv`: the time series",
+    files = ["- `series.h5` / `series.csv`: the time series",
              f"- `snapshots/`: {len(list_snapshots(rd.snapshots_dir))} snapshots (HDF5)"]
     families = vtu_files(rd.vtk_dir)
     if families:
