@@ -23,7 +23,10 @@ of :data:`BUILDS` (host CPU, ``NUMBA_CPU_NAME=generic`` without FMA, and both at
 stored as a number with ``atol = SAFETY x`` its spread.  So the set passes on any CPU,
 and a change in the physics (which moves values by far more than round-off grows to in a
 few-second case) still fails.  ``tests/test_check.py`` runs the set under the host build,
-and CI runs the whole suite a second time under ``NUMBA_CPU_NAME=generic``.
+and CI runs the whole suite a second time under ``NUMBA_CPU_NAME=generic``.  After an
+intended change of results (about six minutes, four compilations)::
+
+    python -c "from grainpress.check import update_reference; update_reference()"
 """
 
 from __future__ import annotations
