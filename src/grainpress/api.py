@@ -43,6 +43,7 @@ import numpy as np
 
 from .errors import SimulationError
 from .io.rundir import dumps_strict
+from .io.series import series_row
 from .paths import no_writes
 from .runner import Progress, _apply_threads, _coerce, _fraction, _jsonable, _progress, finite_or_none
 from .scenario import Model
@@ -87,13 +88,7 @@ class _Series:
         self.rows: list[dict[str, float]] = []
 
     def append(self, row: Mapping[str, Any]) -> None:
-        clean: dict[str, float] = {}
-        for key, value in row.items():
-            try:
-                clean[str(key)] = int(value) if key == "step" else float(value)
-            except (TypeError, ValueError):
-                raise SimulationError(f"time-series column {key!r}: value {value!r} is not a number") from None
-        self.rows.append(clean)
+        self.rows.append(series_row(row))
 
     def columns(self) -> dict[str, np.ndarray]:
         names = list(dict.fromkeys(k for r in self.rows for k in r))

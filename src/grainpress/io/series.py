@@ -35,6 +35,7 @@ import math
 import time
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np
@@ -48,6 +49,18 @@ CHUNK = 1024
 
 def _dtype(name: str):
     return np.int64 if name == "step" else np.float64
+
+
+def series_row(row: Mapping[str, Any]) -> dict[str, float]:
+    """One time-series row as stored: ``step`` an int, every other column a float
+    (a value that is not a number is a SimulationError naming the column)."""
+    clean: dict[str, float] = {}
+    for key, value in row.items():
+        try:
+            clean[str(key)] = int(value) if key == "step" else float(value)
+        except (TypeError, ValueError):
+            raise SimulationError(f"time-series column {key!r}: value {value!r} is not a number") from None
+    return clean
 
 
 class SeriesWriter:
@@ -75,13 +88,7 @@ class SeriesWriter:
     # rows -------------------------------------------------------------------------
     def append(self, row: Mapping[str, float]) -> None:
         """Queue one row; written at the next flush."""
-        clean: dict[str, float] = {}
-        for key, value in row.items():
-            try:
-                clean[str(key)] = int(value) if key == "step" else float(value)
-            except (TypeError, ValueError):
-                raise SimulationError(f"time-series column {key!r}: value {value!r} is not a number") from None
-        self._buffer.append(clean)
+        self._buffer.append(series_row(row))
         if len(self._buffer) >= self.flush_rows or time.monotonic() - self._last_flush >= self.flush_seconds:
             self.flush()
 
