@@ -41,11 +41,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SimulationError
 from .io.rundir import dumps_strict
 from .io.series import series_row
 from .paths import no_writes
-from .runner import Progress, _apply_threads, _coerce, _fraction, _jsonable, _progress, finite_or_none
+from .runner import Progress, _apply_threads, advance_chunk, _coerce, _fraction, _jsonable, _progress, finite_or_none
 from .scenario import Model
 
 _REFUSED = ("simulate() runs in memory and writes no files; run this scenario with grainpress.run(scenario, "
@@ -149,17 +148,7 @@ def _drive(engine: Any, record_every: int, series: _Series, max_steps: int | Non
         target = (step // record_every + 1) * record_every
         if stop_step is not None:
             target = min(target, stop_step)
-        n = max(1, min(target - step, cap))
-        t0 = time.monotonic()
-        done = engine.advance(n)
-        spent = time.monotonic() - t0
-        if spent < 0.05:
-            cap = min(cap * 2, 1 << 30)
-        elif spent > 0.5:
-            cap = max(1, cap // 2)
-        if engine.step == step and not engine.finished:
-            raise SimulationError(f"the {engine.kind} engine made no progress at step {step} "
-                                  f"(advance({n}) returned {done})")
+        cap = advance_chunk(engine, target - step, cap)
         if engine.step % record_every == 0 and engine.step != last:
             last = record()
         if bar and not engine.finished:

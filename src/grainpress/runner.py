@@ -278,6 +278,27 @@ def _apply_threads(threads: int) -> None:
 
 
 # the driver ---------------------------------------------------------------------------
+def advance_chunk(engine: Any, wanted: int, cap: int) -> int:
+    """Advance ``engine`` by at most ``wanted`` steps in one call of at most ``cap`` steps,
+    and return the next cap: doubled while a call takes under 0.05 s, halved above 0.5 s,
+    so that signals, limits and progress are looked at a few times a second whatever the
+    engine's speed (chunking does not change results).  An engine that does not move is a
+    SimulationError."""
+    step = engine.step
+    n = max(1, min(wanted, cap))
+    t0 = time.monotonic()
+    done = engine.advance(n)
+    spent = time.monotonic() - t0
+    if spent < 0.05:
+        cap = min(cap * 2, 1 << 30)
+    elif spent > 0.5:
+        cap = max(1, cap // 2)
+    if engine.step == step and not engine.finished:
+        raise SimulationError(f"the {engine.kind} engine made no progress at step {step} "
+                              f"(advance({n}) returned {done})")
+    return cap
+
+
 class _Driver:
     def __init__(self, engine: Any, scenario: Model, rd: RunDir, *, keep: int, progress: Progress | None,
                  max_steps: int | None, max_wall_seconds: float | None, handle_signals: bool):
@@ -382,17 +403,7 @@ class _Driver:
                 target = min(target, (step // ce + 1) * ce)
             if stop_step is not None:
                 target = min(target, stop_step)
-            n = max(1, min(target - step, cap))
-            t0 = time.monotonic()
-            done = e.advance(n)
-            spent = time.monotonic() - t0
-            if spent < 0.05:
-                cap = min(cap * 2, 1 << 30)
-            elif spent > 0.5:
-                cap = max(1, cap // 2)
-            if e.step == step and not e.finished:
-                raise SimulationError(f"the {e.kind} engine made no progress at step {step} "
-                                      f"(advance({n}) returned {done})")
+            cap = advance_chunk(e, target - step, cap)
             step = e.step
             if step % re_ == 0 and step != self.last_record_step:
                 self.record()
