@@ -10,6 +10,7 @@
     grainpress report RUN_DIR                        (re)write report.md and its figures
     grainpress export RUN_DIR --format vtk|csv|xyzr|lammps [-o DIR]
     grainpress check [CASE ...]                      few-second regression set vs stored values
+    grainpress schema [KIND]                         Markdown reference of every scenario field
 
 Exit status: 0 done; 2 a user error (one message on stderr, no traceback); 3 stopped by
 ``--max-steps`` / ``--max-wall-seconds`` (checkpoint written, ``resume`` continues);
@@ -182,6 +183,13 @@ def cmd_check(args) -> int:
     return 0 if all(r.passed for r in results) else 1
 
 
+def cmd_schema(args) -> int:
+    from .scenario import schema_reference
+
+    sys.stdout.write(schema_reference(args.kind))
+    return 0
+
+
 def _number_type(kind: type, low: float, low_ok: bool = True, what: str = ""):
     """An argparse type: ``kind`` (int or float) >= low (or > low), finite; the message
     says what is allowed."""
@@ -271,6 +279,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="run the few-second regression set against stored reference values")
     p.add_argument("cases", nargs="*", metavar="CASE", help="only these cases (default: all)")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("schema", help="print the Markdown reference of every scenario field (docs/scenarios.md)")
+    p.add_argument("kind", nargs="?", metavar="KIND", help="only this scenario kind (default: all)")
+    p.set_defaults(func=cmd_schema)
     return parser
 
 

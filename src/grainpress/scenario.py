@@ -563,3 +563,179 @@ def check_scenario(source: str | Path | dict[str, Any] | Model, *, text: bool = 
 def normalized(scenario: Model) -> dict[str, Any]:
     """The scenario with every default filled in, as plain JSON-compatible data."""
     return json.loads(scenario.model_dump_json())
+
+
+# --- the generated reference of every field (``grainpress schema``, docs/scenarios.md) ---
+
+SCHEMA_COMMAND = "grainpress schema > docs/scenarios.md"
+
+
+def _cell(text: str) -> str:
+    """Text for one Markdown table cell: one line, pipes escaped."""
+    return " ".join(str(text).split()).replace("|", "\\|")
+
+
+def _toml_value(value: Any) -> str:
+    """A default as it would be written in TOML (``None``: not set)."""
+    if value is None:
+        return "not set"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, float):
+        short = f"{value:g}"  # 5e+12 rather than 5000000000000.0, where it is exact
+        return short if "e" in short and float(short) == value else repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in sorted(value.items())) + "}"
+    if isinstance(value, BaseModel):
+        return "(table)"
+    return str(value)
+
+
+def _limits(meta: list[Any], what: str) -> list[str]:
+    """Bounds and length limits of a field's metadata, as words."""
+    words = [f"{op} {_number(v)}" for op, v in _bounds(meta)]
+    for m in meta:
+        inner = m.metadata if isinstance(getattr(m, "metadata", None), list) else [m]
+        for x in inner:
+            if isinstance(x, annotated_types.MinLen) and x.min_length > (1 if what == "string" else 0):
+                words.append(f"at least {x.min_length} {'characters' if what == 'string' else 'items'}")
+            elif isinstance(x, annotated_types.MinLen) and what == "string":
+                words.append("not empty")
+            elif isinstance(x, annotated_types.MaxLen):
+                words.append(f"at most {x.max_length} {'characters' if what == 'string' else 'items'}")
+    return words
+
+
+def _type_words(ann: Any, meta: list[Any] = ()) -> str:
+    """The TOML type of an annotation with its allowed values or bounds."""
+    ann, more = _strip(ann)
+    meta = list(meta) + more
+    members = _union_members(ann)
+    if members is not None:
+        words = " or ".join(dict.fromkeys(_type_words(m) for m in members))
+        if len(members) == 1:
+            words = _type_words(members[0], meta)
+        optional = type(None) in typing.get_args(ann)
+        return words + (", optional" if optional else "")
+    origin, args = typing.get_origin(ann), typing.get_args(ann)
+    if origin is Literal:
+        return "one of " + ", ".join(json.dumps(a) for a in args)
+    base = {float: "float", int: "integer", bool: "boolean", str: "string"}.get(ann)
+    if base is None and origin is tuple and args and args[-1] is not Ellipsis:
+        base = f"array [{', '.join(_type_words(a) for a in args)}]"
+    elif base is None and origin in (list, tuple):
+        base = f"array of {_type_words(args[0]) if args else 'values'}"
+    elif base is None and origin is dict:
+        base = f"table of {_type_words(args[1]) if len(args) > 1 else 'values'}"
+    elif base is None and _is_model(ann):
+        base = "table"
+    elif base is None:
+        base = getattr(ann, "__name__", None) or str(ann)
+    limits = _limits(meta, base)
+    return base + (f" ({', '.join(limits)})" if limits else "")
+
+
+def _models_of(ann: Any) -> tuple[str, list[type[BaseModel]]] | None:
+    """``("table" | "array", [models])`` when the annotation holds tables: a table, an
+    optional table, an array of tables, either of alternative tables (a union)."""
+    ann, _ = _strip(ann)
+    shape = "table"
+    if typing.get_origin(ann) in (list, tuple) and typing.get_args(ann):
+        ann, _ = _strip(typing.get_args(ann)[0])
+        shape = "array"
+    members = _union_members(ann)
+    found = [_strip(m)[0] for m in (members if members is not None else [ann])]
+    models = [m for m in found if _is_model(m)]
+    return (shape, models) if models else None
+
+
+def _variant_tag(model: type[BaseModel]) -> str | None:
+    f = model.model_fields.get("type")
+    if f is not None and typing.get_origin(f.annotation) is Literal:
+        return ", ".join(json.dumps(a) for a in typing.get_args(f.annotation))
+    return None
+
+
+def _default_words(field: Any) -> str:
+    from pydantic_core import PydanticUndefined
+
+    if field.default_factory is not None:
+        try:
+            value = field.default_factory()
+        except TypeError:  # a factory that takes the validated data
+            return "computed"
+        return _toml_value(value)
+    if field.default is PydanticUndefined:
+        return "required"
+    return _toml_value(field.default)
+
+
+def _model_tables(model: type[BaseModel], path: str, title: str, out: list[str], depth: int = 0) -> None:
+    """Append the Markdown of ``model``'s table at ``path`` and of the tables below it."""
+    if depth > 20:  # a model that contains itself: stop rather than recurse forever
+        return
+    rows, below = [], []
+    for name, field in model.model_fields.items():
+        here = f"{path}.{name}" if path else name
+        tables = _models_of(field.annotation)
+        description = field.description or ""
+        if tables is not None:
+            shape, models = tables
+            where = f"[[{here}]]" if shape == "array" else f"[{here}]"
+            if len(models) > 1:
+                tags = [_variant_tag(m) or m.__name__ for m in models]
+                kind_words = (f"array of tables `{where}`, each one of: " if shape == "array"
+                              else f"table `{where}`, one of: ") + ", ".join(f"type = {t}" for t in tags)
+            else:
+                kind_words = f"array of tables `{where}`" if shape == "array" else f"table `{where}`"
+            if type(None) in typing.get_args(_strip(field.annotation)[0]):
+                kind_words += ", optional"
+            doc = ((models[0].__doc__ or "").strip().split("\n\n")[0] if len(models) == 1
+                   else "one of the alternative tables below, chosen by its `type`")
+            rows.append((name, kind_words, _default_words(field), description or doc))
+            for m in models:
+                tag = _variant_tag(m) if len(models) > 1 else None
+                below.append((m, here, f"`{where}`" + (f" with type = {tag}" if tag else "")))
+        else:
+            if not description and name == "kind" and depth == 0:
+                description = "the engine this scenario is for"
+            elif not description and name == "type" and typing.get_origin(field.annotation) is Literal:
+                description = "which of the alternative tables this is"
+            rows.append((name, _type_words(field.annotation, field.metadata), _default_words(field), description))
+    out.append(f"### {title}")
+    out.append("")
+    doc = (model.__doc__ or "").strip().split("\n\n")[0]
+    if doc and depth > 0:
+        out += [_cell(doc), ""]
+    out.append("| field | type | default | description |")
+    out.append("|---|---|---|---|")
+    for name, kind_words, default, description in rows:
+        out.append(f"| `{name}` | {_cell(kind_words)} | {_cell(default)} | {_cell(description)} |")
+    out.append("")
+    for m, sub, sub_title in below:
+        _model_tables(m, sub, sub_title, out, depth + 1)
+
+
+def schema_reference(kind: str | None = None) -> str:
+    """Markdown reference of every field of the scenario of ``kind`` (default: of every
+    registered kind, sorted by name): one section per kind, one table per TOML table
+    (dotted path, ``[[x]]`` for arrays of tables, one table per alternative of a union),
+    columns field | type (with allowed values and bounds) | default | description.
+    Deterministic: the models' field order, kinds sorted.  Unknown kind: ScenarioError."""
+    kinds = sorted(KINDS) if kind is None else [kind]
+    models = [(k, model_class(k)) for k in kinds]  # an unknown kind raises before anything is written
+    out = ["# Scenario fields", "",
+           f"Generated from the scenario models by `grainpress schema`; do not edit, regenerate with "
+           f"`{SCHEMA_COMMAND}`.", "",
+           "Kinds: " + ", ".join(f"[`{k}`](#kind--{k})" for k in kinds) + ".", ""]
+    for k, cls in models:
+        out += [f"## kind = {k}", ""]
+        doc = (cls.__doc__ or "").strip().split("\n\n")[0]
+        if doc:
+            out += [_cell(doc), ""]
+        _model_tables(cls, "", "top level", out)
+    return "\n".join(out).rstrip("\n") + "\n"
