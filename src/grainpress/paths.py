@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError
+from .errors import GrainpressError, ScenarioError
 
 _WRITE_ROOT: contextvars.ContextVar[Path | None] = contextvars.ContextVar("grainpress_write_root", default=None)
 _NO_WRITES: contextvars.ContextVar[str | None] = contextvars.ContextVar("grainpress_no_writes", default=None)
@@ -149,15 +149,18 @@ def output_path(field: str, value: str | Path, check_only: bool = False) -> Path
 
 
 # ------------------------------------------------------------------ read files
-def check_input_file(field: str, value: str | Path, what: str = "file") -> Path:
-    """``value`` as a Path, refused (naming ``field``) unless it is a readable file."""
+def check_input_file(field: str | None, value: str | Path, what: str = "file",
+                     error: type[GrainpressError] = ScenarioError) -> Path:
+    """``value`` as a Path, refused (an ``error`` naming ``field`` when given) unless it is a
+    readable file."""
+    where = f"{field}: " if field else ""
     p = Path(value)
     if not p.exists():
-        raise ScenarioError(f"{field}: {what} {str(p)!r} does not exist")
+        raise error(f"{where}{what} {str(p)!r} does not exist")
     if not p.is_file():
-        raise ScenarioError(f"{field}: {str(p)!r} is not a file")
+        raise error(f"{where}{str(p)!r} is not a file")
     if not os.access(p, os.R_OK):
-        raise ScenarioError(f"{field}: {str(p)!r} is not readable (permissions)")
+        raise error(f"{where}{str(p)!r} is not readable (permissions)")
     return p
 
 
@@ -167,43 +170,48 @@ def xyzr_rows_estimate(path: Path) -> int:
     return path.stat().st_size // 8 + 1
 
 
-def read_xyzr_checked(field: str, value: str | Path, max_rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def read_xyzr_checked(field: str | None, value: str | Path, max_rows: int | None = None,
+                      error: type[GrainpressError] = ScenarioError) -> tuple[np.ndarray, np.ndarray]:
     """``(positions (N, 3), radii (N,))`` of an ``x y z r`` text file (``#`` comments,
-    whitespace or commas between numbers); every problem is a ScenarioError naming
-    ``field``, the file and the line."""
-    p = check_input_file(field, value, "packing file")
+    whitespace or commas between numbers).  The one reader of the format (also behind
+    :func:`grainpress.io.text.read_xyzr`): every problem (missing or unreadable file, not
+    UTF-8 text, a row without exactly 4 numbers, a non-finite value, a radius <= 0, no rows
+    at all, more than ``max_rows`` rows) is an ``error`` naming ``field`` (when given), the
+    file and the line."""
+    where = f"{field}: " if field else ""
+    p = check_input_file(field, value, "packing file", error)
     rows: list[list[float]] = []
     try:
         fh = open(p, "rb")
     except OSError as exc:
-        raise ScenarioError(f"{field}: {str(p)!r} cannot be read ({exc.strerror or exc})") from None
+        raise error(f"{where}{str(p)!r} cannot be read ({exc.strerror or exc})") from None
     with fh:
         for number, raw in enumerate(fh, start=1):
             try:
                 line = raw.decode("utf-8")
             except UnicodeDecodeError:
-                raise ScenarioError(f"{field}: {p} line {number}: not text (an 'x y z r' file is UTF-8 text with "
-                                    f"4 numbers x y z r per line)") from None
+                raise error(f"{where}{p} line {number}: not text (an 'x y z r' file is UTF-8 text with "
+                            f"4 numbers x y z r per line)") from None
             text = line.split("#", 1)[0].strip()
             if not text:
                 continue
             fields = text.replace(",", " ").split()
             shown = text if len(text) <= 60 else text[:57] + "..."
             if len(fields) != 4:
-                raise ScenarioError(f"{field}: {p} line {number}: expected 4 numbers x y z r, got {len(fields)} "
-                                    f"field(s): {shown!r}")
+                raise error(f"{where}{p} line {number}: expected 4 numbers x y z r, got {len(fields)} "
+                            f"field(s): {shown!r}")
             try:
                 values = [float(f) for f in fields]
             except ValueError:
-                raise ScenarioError(f"{field}: {p} line {number}: expected 4 numbers x y z r, not {shown!r}") from None
+                raise error(f"{where}{p} line {number}: expected 4 numbers x y z r, not {shown!r}") from None
             if not all(math.isfinite(v) for v in values) or values[3] <= 0:
-                raise ScenarioError(f"{field}: {p} line {number}: x y z must be finite and r finite and > 0 [m] "
-                                    f"(got {shown!r})")
+                raise error(f"{where}{p} line {number}: x y z must be finite and r finite and > 0 [m] "
+                            f"(got {shown!r})")
             rows.append(values)
             if max_rows is not None and len(rows) > max_rows:
-                raise ScenarioError(f"{field}: {p} has more than {max_rows} particle rows")
+                raise error(f"{where}{p} has more than {max_rows} particle rows")
     if not rows:
-        raise ScenarioError(f"{field}: {p} holds no 'x y z r' rows (only comments or blank lines)")
+        raise error(f"{where}{p} holds no 'x y z r' rows (only comments or blank lines)")
     data = np.array(rows, dtype=np.float64).reshape(-1, 4)
     return np.ascontiguousarray(data[:, :3]), np.ascontiguousarray(data[:, 3])
 

@@ -156,14 +156,26 @@ def test_xyzr_round_trip_and_errors(tmp_path):
     p2, r2 = read_xyzr(tmp_path / "p.xyzr")
     assert p2.tobytes() == pos.tobytes() and r2.tobytes() == rad.tobytes()
     (tmp_path / "bad.xyzr").write_text("# c\n0 0 0 1\n1 2 x 1\n")
-    with pytest.raises(PackingFileError, match=r"bad.xyzr:3"):
+    with pytest.raises(PackingFileError, match=r"bad.xyzr line 3: expected 4 numbers"):
         read_xyzr(tmp_path / "bad.xyzr")
     (tmp_path / "neg.xyzr").write_text("0 0 0 -1\n")
-    with pytest.raises(PackingFileError, match="r > 0"):
+    with pytest.raises(PackingFileError, match=r"neg.xyzr line 1: .*r finite and > 0"):
         read_xyzr(tmp_path / "neg.xyzr")
     (tmp_path / "few.xyzr").write_text("0 0 0\n")
     with pytest.raises(PackingFileError, match="expected 4"):
         read_xyzr(tmp_path / "few.xyzr")
+    # the same reader as a scenario's packing file: non-finite values, no rows, binary refused
+    (tmp_path / "inf.xyzr").write_text("0 0 0 1\n0 inf 0 1\n")
+    with pytest.raises(PackingFileError, match=r"inf.xyzr line 2: .*finite"):
+        read_xyzr(tmp_path / "inf.xyzr")
+    (tmp_path / "empty.xyzr").write_text("# only a comment\n\n")
+    with pytest.raises(PackingFileError, match="no 'x y z r' rows"):
+        read_xyzr(tmp_path / "empty.xyzr")
+    (tmp_path / "bin.xyzr").write_bytes(b"0 0 0 1\n\xff\xfe\n")
+    with pytest.raises(PackingFileError, match=r"bin.xyzr line 2: not text"):
+        read_xyzr(tmp_path / "bin.xyzr")
+    with pytest.raises(PackingFileError, match="does not exist"):
+        read_xyzr(tmp_path / "missing.xyzr")
 
 
 def test_lammps_dump_round_trip(tmp_path):

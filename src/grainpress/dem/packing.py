@@ -2,13 +2,11 @@
 
 :func:`random_radii` draws radii from a named distribution with the run's generator;
 :func:`place_random` puts spheres without overlap in an axis-aligned box (random
-sequential addition, largest first, on a cell grid; periodic directions wrap);
-:func:`load_xyzr` reads ``x y z r`` rows.
+sequential addition, largest first, on a cell grid; periodic directions wrap).
+``x y z r`` packing files are read by :func:`grainpress.paths.read_xyzr_checked`.
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -151,12 +149,3 @@ def place_random(rng: np.random.Generator, radius: np.ndarray, lo, hi, periodic=
     pos = np.empty_like(pos_sorted)
     pos[order] = pos_sorted
     return pos
-
-
-def load_xyzr(path: str | Path, field: str = "particles.file") -> tuple[np.ndarray, np.ndarray]:
-    """Positions and radii from a text file of ``x y z r`` rows (``#`` comments allowed);
-    a ScenarioError naming ``field``, the file and the line otherwise
-    (:func:`grainpress.paths.read_xyzr_checked`)."""
-    from ..paths import read_xyzr_checked
-
-    return read_xyzr_checked(field, path)

@@ -52,7 +52,7 @@ from ..engine import SimulationClock
 from ..errors import ScenarioError
 from ..paths import read_xyzr_checked
 from ..scenario import InputPath, Model, RunSettings, StepCountedScenario
-from .packing import load_xyzr, place_random, random_radii
+from .packing import place_random, random_radii
 from .simulation import ENERGY_KEYS, Simulation
 from .state import Material, Particles
 from .walls import CylinderWall, PeriodicCell, PlaneWall
@@ -310,7 +310,7 @@ class DemEngine(SimulationClock):
         hi = np.array(dom.hi, float)
         periodic = np.array(dom.periodic, bool)
         if ps.file is not None:
-            pos, radius = load_xyzr(ps.file)
+            pos, radius = read_xyzr_checked("particles.file", ps.file)
         else:
             radius = random_radii(rng, ps.count, ps.distribution, ps.radius, ps.radius_max, ps.sigma)
             rlo = np.array(ps.region_lo, float) if ps.region_lo is not None else lo

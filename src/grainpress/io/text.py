@@ -2,7 +2,8 @@
 CSV tables of snapshot arrays.
 
 ``x y z r`` (one particle per line, whitespace separated, ``#`` comments) is the common
-denominator of packing generators; :func:`read_xyzr` reads it for a DEM scenario and
+denominator of packing generators; :func:`read_xyzr` reads it (the parser is
+:func:`grainpress.paths.read_xyzr_checked`, which checks a scenario's packing file) and
 :func:`write_xyzr` writes a snapshot's packing.  :func:`write_lammps_dump` writes the
 LAMMPS "custom" text dump (``ITEM: TIME`` / ``TIMESTEP`` / ``NUMBER OF ATOMS`` /
 ``BOX BOUNDS`` / ``ATOMS ...``), which OVITO and LAMMPS' ``read_dump`` read;
@@ -20,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import GrainpressError
+from ..paths import read_xyzr_checked
 from .atomic import atomic_path
 
 
@@ -42,29 +44,11 @@ def write_xyzr(path: str | Path, positions: np.ndarray, radii: np.ndarray, comme
     return path
 
 
-def read_xyzr(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
-    """``(positions (N,3), radii (N,))`` from an ``x y z r`` file; radii must be > 0."""
-    path = Path(path)
-    if not path.is_file():
-        raise PackingFileError(f"packing file {str(path)!r} does not exist")
-    rows = []
-    with open(path, encoding="utf-8") as fh:
-        for number, line in enumerate(fh, start=1):
-            text = line.split("#", 1)[0].strip()
-            if not text:
-                continue
-            fields = text.replace(",", " ").split()
-            if len(fields) != 4:
-                raise PackingFileError(f"{path}:{number}: expected 4 numbers 'x y z r', got {len(fields)}")
-            try:
-                values = [float(f) for f in fields]
-            except ValueError:
-                raise PackingFileError(f"{path}:{number}: not a number in {text!r}") from None
-            if not np.all(np.isfinite(values)) or values[3] <= 0:
-                raise PackingFileError(f"{path}:{number}: coordinates must be finite and r > 0 (got {text!r})")
-            rows.append(values)
-    data = np.array(rows, dtype=np.float64).reshape(-1, 4)
-    return data[:, :3].copy(), data[:, 3].copy()
+def read_xyzr(path: str | Path, max_rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(positions (N,3), radii (N,))`` from an ``x y z r`` file: the one reader of the
+    format, :func:`grainpress.paths.read_xyzr_checked` (the check of a scenario's packing
+    file), with its problems as :class:`PackingFileError` naming the file and the line."""
+    return read_xyzr_checked(None, path, max_rows, error=PackingFileError)
 
 
 def _box(snapshot: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, str]:
