@@ -44,8 +44,9 @@ import numpy as np
 from .io.rundir import dumps_strict
 from .io.series import series_row
 from .paths import no_writes
-from .runner import Progress, _apply_threads, advance_chunk, _coerce, _fraction, _jsonable, _progress, finite_or_none
+from .runner import Progress, advance_chunk, _coerce, _fraction, _jsonable, _progress, finite_or_none
 from .scenario import Model
+from .threads import apply_threads
 
 _REFUSED = ("simulate() runs in memory and writes no files; run this scenario with grainpress.run(scenario, "
             "run_dir) (or `grainpress run FILE`), or leave this out of it")
@@ -114,7 +115,7 @@ def simulate(scenario: Model | dict | str | Path, *, max_steps: int | None = Non
     log lines on stderr.
     """
     model, _ = _coerce(scenario)
-    _apply_threads(model.run.threads)
+    apply_threads(model.run.threads)
     t0 = time.monotonic()
     with no_writes(_REFUSED):
         engine = model.build()

@@ -121,13 +121,11 @@ class SimulationClock:
         """Threads of the contact kernels: 1 below the simulation's parallel threshold (the
         one-thread path, whatever numba allows), else the engine's ``threads`` capped by
         ``NUMBA_NUM_THREADS``."""
-        import numba
+        from .threads import cap, current, kernel_threads
 
         sim = self.sim
-        if sim.particles.n < sim.parallel_threshold:
-            return 1
-        want = getattr(self, "threads", None) or sim.threads or numba.get_num_threads()
-        return max(1, min(int(want), int(numba.config.NUMBA_NUM_THREADS)))
+        want = getattr(self, "threads", None) or sim.threads or current()
+        return kernel_threads(sim.particles.n, sim.parallel_threshold, cap(want))
 
     @property
     def step(self) -> int:

@@ -62,6 +62,7 @@ from .io.series import SeriesWriter, read_series, truncate_series, write_series_
 from .io.snapshots import remove_snapshots_after, write_snapshot
 from .io.vtk import remove_vtk_after, snapshot_to_vtk, write_pvd_indexes
 from .scenario import Model, load_scenario, normalized, scenario_from_dict
+from .threads import apply_threads, current as current_threads
 
 log = get_logger("runner")
 
@@ -268,15 +269,6 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def _apply_threads(threads: int) -> None:
-    if threads <= 0:
-        return
-    with contextlib.suppress(ImportError, ValueError):
-        import numba
-
-        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-
-
 # the driver ---------------------------------------------------------------------------
 def advance_chunk(engine: Any, wanted: int, cap: int) -> int:
     """Advance ``engine`` by at most ``wanted`` steps in one call of at most ``cap`` steps,
@@ -478,9 +470,7 @@ def threads_used(engine: Any) -> int:
     if isinstance(value, int) and not isinstance(value, bool) and value > 0:
         return value
     try:
-        import numba
-
-        return int(numba.get_num_threads())
+        return current_threads()
     except ImportError:  # pragma: no cover
         return 1
 
@@ -581,7 +571,7 @@ def run(scenario: Model | dict | str | Path, run_dir: str | Path, *, force: bool
     model, text = _coerce(scenario)
     if source_text is None:
         source_text = text
-    _apply_threads(model.run.threads)
+    apply_threads(model.run.threads)
     engine = model.build()
     rd = prepare_run_dir(run_dir, normalized(model), source_text, force=force)
     root = active_write_root()
@@ -622,7 +612,7 @@ def resume(run_dir: str | Path, *, progress: Progress | bool | None = None, keep
         rewrite_report(rd.path)
         return RunResult(rd.path, "complete", int(md.get("steps", 0)), float(md.get("time", 0.0)),
                          summary=rd.summary())
-    _apply_threads(model.run.threads)
+    apply_threads(model.run.threads)
     engine = model.build()
     found, skipped = find_latest_checkpoint(rd.checkpoints_dir)
     driver = _Driver(engine, model, rd, keep=keep_checkpoints, progress=_progress(progress, model.run.name),

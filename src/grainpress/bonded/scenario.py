@@ -48,7 +48,6 @@ import math
 from pathlib import Path
 from typing import Any, Literal
 
-import numba
 import numpy as np
 from pydantic import Field, model_validator
 
@@ -59,6 +58,7 @@ from .. import limits
 from ..engine import SimulationClock
 from ..errors import ScenarioError
 from ..scenario import Model, RunSettings, StepCountedScenario
+from ..threads import engine_threads, kernel_threads
 from . import specimen as spm
 
 
@@ -246,7 +246,7 @@ class BondedEngine(SimulationClock):
 
     def __init__(self, scenario: BondedScenario, specimen: spm.BondedSpecimen | None = None):
         self.scenario = sc = scenario
-        self.threads = sc.run.threads or numba.config.NUMBA_NUM_THREADS
+        self.threads = engine_threads(sc.run.threads)
         self.specimen = spec = specimen if specimen is not None else build_specimen(sc)
         m = sc.material
         ld = sc.loading
@@ -297,7 +297,7 @@ class BondedEngine(SimulationClock):
     def advance(self, max_steps: int) -> int:
         n = max(0, min(int(max_steps), self._end_steps - self.sim.step))
         if n:
-            self.sim.threads = 1 if self.sim.particles.n < self.sim.parallel_threshold else self.threads
+            self.sim.threads = kernel_threads(self.sim.particles.n, self.sim.parallel_threshold, self.threads)
             self.sim.run(n)
         return n
 

@@ -63,6 +63,7 @@ from .. import limits
 from ..errors import GrainpressError, ScenarioError
 from ..paths import write_root as _write_root
 from ..scenario import KINDS, Model, Name, format_validation_error, normalized, preflight, scenario_from_dict, toml_loads
+from ..threads import LOCAL_WORKER_ENV, LOCAL_WORKER_THREADS, apply_threads, worker_threads
 
 _GRID = ("values", "linspace", "logspace")
 _RANDOM = ("uniform", "loguniform", "integers", "choice")
@@ -351,8 +352,7 @@ def _execute_run(scenario: dict[str, Any], run_dir: str, kinds: dict[str, str],
     from .. import runner
 
     KINDS.update(kinds)
-    if default_threads and scenario.get("run", {}).get("threads", 0) == 0:
-        runner._apply_threads(default_threads)
+    apply_threads(worker_threads(scenario.get("run", {}).get("threads", 0), default_threads))
     rd = RunDir(run_dir)
     t0 = time.monotonic()
     try:
@@ -436,8 +436,8 @@ def _client(scheduler: str | None, workers: int | None):
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                            scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR,
-                           env={"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"})
-    return Client(cluster), cluster, 1
+                           env=dict(LOCAL_WORKER_ENV))
+    return Client(cluster), cluster, LOCAL_WORKER_THREADS
 
 
 def sweep(campaign: Campaign | str | Path, *, scheduler: str | None = None, workers: int | None = None,

@@ -43,7 +43,6 @@ import math
 from pathlib import Path
 from typing import Any, Literal
 
-import numba
 import numpy as np
 from pydantic import Field, model_validator
 
@@ -52,6 +51,7 @@ from ..engine import SimulationClock
 from ..errors import ScenarioError
 from ..paths import read_xyzr_checked
 from ..scenario import InputPath, Model, RunSettings, StepCountedScenario
+from ..threads import engine_threads, kernel_threads
 from .packing import place_random, random_radii
 from .simulation import ENERGY_KEYS, Simulation
 from .state import Material, Particles
@@ -303,7 +303,7 @@ class DemEngine(SimulationClock):
     def __init__(self, scenario: DemScenario):
         self.scenario = sc = scenario
         rng = np.random.default_rng(sc.run.seed)
-        self.threads = sc.run.threads or numba.config.NUMBA_NUM_THREADS
+        self.threads = engine_threads(sc.run.threads)
         ps = sc.particles
         dom = sc.domain
         lo = np.array(dom.lo, float)
@@ -368,7 +368,7 @@ class DemEngine(SimulationClock):
 
     def _run_threads(self, steps: int) -> None:
         # small systems take the one-thread path (same bits, no pool overhead)
-        self.sim.threads = 1 if self.sim.particles.n < self.sim.parallel_threshold else self.threads
+        self.sim.threads = kernel_threads(self.sim.particles.n, self.sim.parallel_threshold, self.threads)
         self.sim.run(steps)
 
     def advance(self, max_steps: int) -> int:

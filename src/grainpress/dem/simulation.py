@@ -41,6 +41,7 @@ import numba
 import numpy as np
 
 from ..errors import ScenarioError, SimulationError
+from ..threads import cap, kernel_threads
 from . import integrator as _it
 from . import laws as _laws
 from . import neighbors as _nb
@@ -343,8 +344,8 @@ class Simulation:
         and on a loaded machine much more).  Any count gives the same bits."""
         ops = self.operations
         old = numba.get_num_threads()
-        want = self.threads if self.threads is not None else (1 if self.particles.n < self.parallel_threshold else old)
-        numba.set_num_threads(max(1, min(int(want), numba.config.NUMBA_NUM_THREADS)))
+        want = self.threads if self.threads is not None else kernel_threads(self.particles.n, self.parallel_threshold, old)
+        numba.set_num_threads(cap(want))
         p = self.particles
         # external forces set by user code before this call act on the first step
         self._ext_pending = bool(p.force_ext.any() or p.torque_ext.any())

@@ -70,7 +70,6 @@ import zipfile
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-import numba
 import numpy as np
 from pydantic import Field, model_validator
 
@@ -81,6 +80,7 @@ from ..engine import SimulationClock
 from ..errors import ScenarioError
 from ..paths import active_write_root, check_state_file, load_npz, output_path, read_xyzr_checked
 from ..scenario import InputPath, Model, OutputPath, RunSettings, StepCountedScenario
+from ..threads import engine_threads, kernel_threads
 from ..log import get_logger
 from . import loading as ld
 
@@ -380,7 +380,7 @@ class LabEngine(SimulationClock):
 
     def __init__(self, scenario: LabScenario):
         self.scenario = sc = scenario
-        self.threads = sc.run.threads or numba.config.NUMBA_NUM_THREADS
+        self.threads = engine_threads(sc.run.threads)
         rng = np.random.default_rng(sc.run.seed)
         sp = sc.specimen
         mat = sc.material.params()
@@ -776,7 +776,7 @@ class LabEngine(SimulationClock):
             n = min(max_steps - done, ce - self.sim.step % ce)
             if n <= 0:
                 break
-            self.sim.threads = 1 if self.sim.particles.n < self.sim.parallel_threshold else self.threads
+            self.sim.threads = kernel_threads(self.sim.particles.n, self.sim.parallel_threshold, self.threads)
             self.sim.run(n)
             done += n
             if self.sim.step % ce == 0 and self._done(st):
