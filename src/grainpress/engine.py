@@ -11,7 +11,9 @@ engine reports into the run directory.  The order of work is::
         every record_every steps:   row = engine.record()      -> HDF5 series + CSV
         every snapshot_every steps: snap = engine.snapshot()   -> HDF5 + VTK
         every checkpoint interval:  state = engine.get_state() -> atomic checkpoint
-    summary = engine.summary(); figures = engine.figures(run_dir)
+    summary = engine.summary()
+    figures: report/ draws them from the run directory by the run's kind
+             (grainpress.report.protocol_figures), else engine.figures(run_dir) if any
 
 Exactness: ``engine.set_state(engine.get_state())`` on a freshly built engine of the same
 scenario must make it continue bitwise identically to the engine the state was taken
@@ -61,7 +63,6 @@ Loose layer: ``{"kind": "layer", "time": float, "step": int}`` plus its own arra
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -104,12 +105,12 @@ class Engine(Protocol):
     def summary(self) -> dict[str, float | int | str]:
         """Key results of the run (small: goes into sweep summary tables)."""
 
-    def figures(self, run_dir: Path) -> list[Path]:
-        """Write the protocol's standard PNG figures into ``run_dir``; return their paths."""
-
     # optional, read by the runner:
     #   progress: float      fraction done, 0..1 (progress bar, ETA); else total_steps: int
     #   threads_used: int    threads the kernels run on (metadata.json)
+    #   figures(run_dir: Path) -> list[Path]
+    #                        write the protocol's PNG figures into run_dir, return their
+    #                        paths; only for a kind report/ does not draw (fem, layer)
 
 
 class SimulationClock:

@@ -487,15 +487,24 @@ def finite_or_none(value: Any) -> Any:
 
 
 def write_outputs(engine: Any, rd: RunDir, report: bool) -> dict[str, Any]:
-    """summary.json (strict JSON), the engine's figures and series.csv of a finished
-    engine; the figure names (or the error that stopped them) go into metadata.json."""
+    """summary.json (strict JSON), the protocol's figures and series.csv of a finished
+    engine; the figure names (or the error that stopped them) go into metadata.json.
+    The figures of a kind that report/ draws come from the run directory (series.h5,
+    snapshots: :mod:`grainpress.report.protocol_figures`); another kind's from the
+    engine's optional ``figures(run_dir)`` (fem, layer), none without one."""
     summary = finite_or_none(_jsonable(dict(engine.summary())))
     write_text_atomic(rd.summary_json, dumps_strict(summary, indent=2) + "\n", durable=False)
     figures: list[str] = []
     figure_error = None
     if report:
         try:  # a plotting problem must not fail a finished simulation
-            figures = [Path(p).name for p in (engine.figures(rd.path) or [])]
+            from .report.protocol_figures import draw_protocol_figures
+
+            paths = draw_protocol_figures(rd.path)
+            if paths is None:
+                draw = getattr(engine, "figures", None)
+                paths = draw(rd.path) if draw is not None else []
+            figures = [Path(p).name for p in (paths or [])]
         except Exception as exc:
             figure_error = f"{type(exc).__name__}: {exc}"
             log.warning("%s: the figures could not be drawn: %s", rd.path, figure_error)
@@ -505,8 +514,8 @@ def write_outputs(engine: Any, rd: RunDir, report: bool) -> dict[str, Any]:
 
 
 def rewrite_report(run_dir: str | Path) -> Path:
-    """Write report.md again, and for a complete run also the engine's figures and
-    summary.json, from the newest checkpoint (what ``grainpress report`` does)."""
+    """Write report.md again, and for a complete run also its figures and summary.json
+    (the summary from the newest checkpoint; what ``grainpress report`` does)."""
     from .report.markdown import write_report
 
     rd = RunDir(run_dir)

@@ -90,7 +90,7 @@ def test_runner_writes_bonds_for_paraview(tmp_path):
     res = run(d, tmp_path / "r", force=True, progress=False)
     assert res.status == "complete"
     assert any(p.name.startswith("bonds_") and p.suffix == ".vtu" for p in (tmp_path / "r" / "vtk").iterdir())
-    assert (tmp_path / "r" / "stress_strain.png").exists()
+    assert (tmp_path / "r" / "stress_strain.png").exists() and (tmp_path / "r" / "bonds.png").exists()
 
 
 def _push_bonded_pair(engine, overlap):

@@ -1,5 +1,6 @@
 """The ``dem`` scenario model and DemEngine (the Engine contract)."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -50,7 +51,7 @@ def test_impossible_setups_refused_at_build():
         _small(integration={"dt": 1e-2}).build()
 
 
-def test_engine_contract_snapshot_layout_and_figures(tmp_path):
+def test_engine_contract_snapshot_layout():
     eng = _small(end={"duration": 0.1}).build()
     eng.advance(10**9)
     assert eng.finished and eng.time == pytest.approx(0.1, abs=eng.sim.dt)
@@ -75,11 +76,30 @@ def test_engine_contract_snapshot_layout_and_figures(tmp_path):
     np.testing.assert_allclose(C["branch"], d, rtol=1e-12, atol=1e-15)
     W = snap["walls"]
     assert W["kind"].tolist() == ["plane"] * 6 and W["force"].shape == (6, 3)
-    paths = eng.figures(tmp_path)
-    assert [p.name for p in paths] == ["packing_fraction.png", "kinetic_energy.png"]
-    assert all(p.stat().st_size > 1000 for p in paths)
     s = eng.summary()
     assert s["n_particles"] == n and s["steps"] == eng.step
+
+
+def test_figures_are_drawn_by_report_from_the_run_directory(tmp_path):
+    """The engine draws nothing: report/ draws packing_fraction.png and kinetic_energy.png
+    from series.h5, and draws them again, the same, from the run directory alone."""
+    from grainpress.report.protocol_figures import draw_protocol_figures
+    from grainpress.runner import run
+
+    d = {"kind": "dem", "run": {"name": "figs", "output": {"record_every": 50}},
+         "particles": {"count": 200, "radius": 1e-3, "radius_max": 1.4e-3},
+         "domain": {"hi": [0.015, 0.015, 0.04]}, "material": {"kn": 5e3, "beta_n": 0.3, "friction": 0.5},
+         "end": {"duration": 0.02}}
+    assert not hasattr(_small().build(), "figures")
+    res = run(d, tmp_path / "r", progress=False)
+    md = json.loads((tmp_path / "r" / "metadata.json").read_text())
+    assert res.status == "complete" and md["figures"] == ["packing_fraction.png", "kinetic_energy.png"]
+    first = {name: (tmp_path / "r" / name).read_bytes() for name in md["figures"]}
+    assert all(len(b) > 1000 for b in first.values())
+    for name in first:
+        (tmp_path / "r" / name).unlink()
+    again = draw_protocol_figures(tmp_path / "r")
+    assert {p.name: p.read_bytes() for p in again} == first
 
 
 def test_kinetic_energy_end_condition_independent_of_chunking():

@@ -45,7 +45,6 @@ closes).  Example::
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -416,56 +415,6 @@ class BondedEngine(SimulationClock):
                 out["E_oed_pa"] = float("nan")
         out.update({k: float(v) for k, v in self.bands().items() if k.startswith("band") or k == "n_profile_bands"})
         return out
-
-    def figures(self, run_dir: Path) -> list[Path]:
-        """``stress_strain.png`` (axial top/bottom and radial stress against dz/H0) and
-        ``bonds.png`` (intact/damaged/broken counts against dz/H0)."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        run_dir = Path(run_dir)
-        c = self.curve()
-        paths = []
-        fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-        ax.plot(c["axial_strain"], c["top_stress"] / 1e6, label="top platen")
-        ax.plot(c["axial_strain"], c["bottom_stress"] / 1e6, "--", label="bottom platen")
-        ax.plot(c["axial_strain"], c["radial_stress"] / 1e6, label="radial")
-        ax.set_xlabel("nominal axial strain dz/H0 [-]")
-        ax.set_ylabel("stress [MPa]")
-        ax.legend()
-        fig.tight_layout()
-        paths.append(run_dir / "stress_strain.png")
-        fig.savefig(paths[-1])
-        plt.close(fig)
-        fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-        for k in ("intact_bonds", "damaged_bonds", "broken_bonds"):
-            ax.plot(c["axial_strain"], c[k], label=k.replace("_", " "))
-        ax.set_xlabel("nominal axial strain dz/H0 [-]")
-        ax.set_ylabel("bonds [-]")
-        ax.legend()
-        fig.tight_layout()
-        paths.append(run_dir / "bonds.png")
-        fig.savefig(paths[-1])
-        plt.close(fig)
-        bd = self.bands()
-        if bd:
-            snap = self.bonds.snapshot(self.sim)
-            br = snap["state"] == 2
-            fig, ax = plt.subplots(1, 2, figsize=(9, 5), dpi=100, gridspec_kw={"width_ratios": [1.3, 1]})
-            ax[0].plot(snap["position"][br, 0] * 1e3, snap["position"][br, 2] * 1e3, ".", ms=3)
-            ax[0].set_xlabel("x [mm]")
-            ax[0].set_ylabel("z [mm]")
-            ax[0].set_aspect("equal")
-            e = bd["edges"]
-            ax[1].barh(0.5 * (e[1:] + e[:-1]) * 1e3, bd["broken_histogram"], height=np.diff(e) * 1e3)
-            ax[1].set_xlabel("broken bonds per layer [-]")
-            fig.tight_layout()
-            paths.append(run_dir / "broken_bonds.png")
-            fig.savefig(paths[-1])
-            plt.close(fig)
-        return paths
 
 
 _ROW_KEYS = ("time", "axial_strain", "top_stress", "bottom_stress", "radial_stress", "kinetic_energy", "intact_bonds", "damaged_bonds",

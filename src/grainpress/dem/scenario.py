@@ -40,7 +40,6 @@ deposition)::
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -477,33 +476,3 @@ class DemEngine(SimulationClock):
             "coordination_number": sim.coordination(), "kinetic_energy": e["kinetic"], "rebuilds": int(sim.rebuilds),
             "energy_balance": e["balance"], "law": sim.law,
         }
-
-    def figures(self, run_dir: Path) -> list[Path]:
-        """``packing_fraction.png`` and ``kinetic_energy.png`` versus time, from the rows
-        recorded by this engine (restored with the state after a resume)."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        run_dir = Path(run_dir)
-        rows = np.array(self._rows, dtype=float).reshape(-1, 3)
-        paths = []
-        for col, name, label, log in ((1, "packing_fraction", "packing fraction [-]", False),
-                                      (2, "kinetic_energy", "kinetic energy [J]", True)):
-            fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-            y = rows[:, col]
-            if log and np.any(y > 0):
-                ax.semilogy(rows[y > 0, 0], y[y > 0], "-")
-            else:
-                ax.plot(rows[:, 0], y, "-")
-            ax.set_xlabel("time [s]")
-            ax.set_ylabel(label)
-            ax.set_title(f"{self.scenario.run.name}: {label.split(' [')[0]}")
-            ax.grid(True, alpha=0.3)
-            fig.tight_layout()
-            path = run_dir / f"{name}.png"
-            fig.savefig(path)
-            plt.close(fig)
-            paths.append(path)
-        return paths

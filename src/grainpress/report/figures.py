@@ -1,4 +1,5 @@
-"""Figures the run machinery draws itself (the engines draw their protocol's figures)."""
+"""``series.png``, the panel plot of every run's time series (the protocol figures of
+each kind are in :mod:`.protocol_figures`)."""
 
 from __future__ import annotations
 

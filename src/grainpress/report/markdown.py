@@ -1,7 +1,9 @@
 """``report.md``: what ran, where, how long, the key results and the figures.
 
 Markdown (renders on GitHub, in JupyterLab and in VS Code) with PNG figures beside it:
-the engine's protocol figures (``engine.figures``) and a panel plot of the time series.
+the protocol's figures (listed in metadata.json: drawn from the run directory by
+:mod:`.protocol_figures`, or by ``engine.figures`` for fem and layer) and a panel plot
+of the time series.
 """
 
 from __future__ import annotations
