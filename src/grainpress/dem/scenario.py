@@ -343,7 +343,6 @@ class DemEngine(SimulationClock):
                     f"keep particles.region_lo/region_hi on the domain side of every wall")
         self._box_lo = lo
         self._box_hi = hi
-        self._rows: list[tuple[float, float, float]] = []
         self._finished = False
         end = sc.end
         if end.duration is not None:
@@ -434,7 +433,6 @@ class DemEngine(SimulationClock):
             for k, c in enumerate(("xx", "yy", "zz")):
                 row[f"stress_{c}"] = float(s[k, k])
                 row[f"cell_size_{'xyz'[k]}"] = float(sim.cell.size[k])
-        self._rows.append((sim.time, row["packing_fraction"], row["kinetic_energy"]))
         return row
 
     def snapshot(self) -> dict[str, Any]:
@@ -458,14 +456,11 @@ class DemEngine(SimulationClock):
     def get_state(self) -> dict[str, Any]:
         st = self.sim.get_state()
         st["engine.finished"] = int(self._finished)
-        rows = np.array(self._rows, dtype=float).reshape(-1, 3)
-        st["engine.rows"] = rows
         return st
 
     def set_state(self, state: dict[str, Any]) -> None:
         self.sim.set_state(state)
-        self._finished = bool(int(state["engine.finished"]))
-        self._rows = [tuple(r) for r in np.asarray(state["engine.rows"], float).reshape(-1, 3)]
+        self._finished = bool(int(state["engine.finished"]))  # (an older state's engine.rows: not read)
 
     def summary(self) -> dict[str, float | int | str]:
         sim = self.sim
