@@ -22,8 +22,30 @@ the study's beta = 1e-4 s and omega_max = 2 c_p/h ~ 5e5 1/s (nu = 0.495, h = 0.4
 its integrator is implicit).  Mass-proportional damping damps the low, quasi-static
 modes that matter for settling, and costs nothing in stability.
 
+**Rayleigh beta and selective mass scaling** (``rayleigh_beta`` > 0 or a fixed step ``dt``
+above the lumped-mass stable step; every particle must be meshed from one template disk,
+:mod:`~grainpress.fem.bodies`).  With C = alpha M + beta K_b and the mass
+M_s = M + eta_b K_b per body b (K_b its co-rotated stiffness at rest)::
+
+    A_b dv = dt [f_con(n) - f_int(n) - alpha M w - beta K_b w],   w = v(n-1/2) - v_ref
+    A_b = (1 + alpha dt/2) M + (eta_b + beta dt/2) K_b
+    v(n+1/2) = v(n-1/2) + dv,   x(n+1) = x(n) + dt v(n+1/2)
+
+which is M_s (v(n+1/2) - v(n-1/2))/dt + C (vbar - v_ref) = f(n), vbar the mean of the two
+half-step velocities: the damping is implicit (trapezoidal), so beta does not limit the
+step (for central differences with implicit damping the bound is still Omega = omega dt
+<= 2, whatever the damping), and the elastic and contact forces stay explicit.  The
+bound is met for a step dt by eta: the smallest body's eta_min is the smallest value with
+dt omega_max(eta) <= 2 dt_safety, omega_max the highest frequency of the template disk
+(:meth:`~grainpress.fem.bodies.BodyTemplate.max_omega`) with contact springs of 4 eps_n l
+normal and 4 eps_t l tangential on every boundary node (a node is slave of one segment
+and master of about two, and the relative motion of two bodies doubles a spring's
+effect).  The rigid-body modes keep their mass exactly: K_b does not strain them.  The
+energies: damping work dt vbar . C (vbar - v_ref); the added kinetic energy
+1/2 eta_b v^T K_b v (``kinetic_added``), part of the balance.
+
 The step is the stable step of :meth:`~grainpress.fem.system.FemAssembly.stable_dt` times
-``dt_safety``, recomputed every ``dt_update_every`` steps.  The quasi-static check is the
+``dt_safety``, recomputed every ``dt_update_every`` steps, or the fixed ``dt``.  The quasi-static check is the
 ratio of kinetic to stored energy, recorded every step.  Raises
 :class:`~grainpress.errors.SimulationError` on inverted elements or a non-finite energy.
 """
@@ -34,6 +56,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..errors import ScenarioError, SimulationError
+from .bodies import BodyTemplate
 from .state import FemState
 from .system import ENERGY_CHUNKS, FemAssembly
 
@@ -112,21 +135,94 @@ def step_energies(x_old, x_new, v_old, v_new, f_int_old, f_int_new, mass, dt, al
     return wi, wd, ke, kf
 
 
+@njit(cache=True, parallel=True)
+def body_rhs(x, v, f_int, f_con, mass, dt, alpha, beta, ref_a, ref_b, y, rhs):
+    """rhs = dt [f_con - f_int - alpha m w - beta y], w = v - v_ref(x), y = K_b w."""
+    for n in prange(x.shape[0]):
+        m = mass[n]
+        for k in range(2):
+            w = v[n, k] - (ref_a[k] + ref_b[k] * x[n, k])
+            rhs[n, k] = dt * (f_con[n, k] - f_int[n, k] - alpha * m * w - beta * y[n, k])
+
+
+@njit(cache=True, parallel=True)
+def body_update(x, v, dv, dt, x_new, v_new):
+    for n in prange(x.shape[0]):
+        for k in range(2):
+            vn = v[n, k] + dv[n, k]
+            v_new[n, k] = vn
+            x_new[n, k] = x[n, k] + dt * vn
+
+
+@njit(cache=True, parallel=True)
+def body_energies(v_old, dv, rhs, y, kref, mass, a, inv_c, eta, beta, dt, n_chunks):
+    """(beta damping work dt beta vbar . K (vbar - v_ref), added kinetic energy
+    1/2 eta v_new . K v_new) of a step: K dv = (rhs - a m dv) / c_b (from A_b dv = rhs, no
+    product with K), K (vbar - v_ref) = y + K dv / 2, K v_new = y + kref + K dv (kref =
+    K v_ref).  inv_c, eta per node.  Fixed chunks as :func:`step_energies`."""
+    P = v_old.shape[0]
+    part = np.zeros((n_chunks, 2))
+    for c in prange(n_chunks):
+        n0 = c * P // n_chunks
+        n1 = (c + 1) * P // n_chunks
+        wd = 0.0
+        ka = 0.0
+        for n in range(n0, n1):
+            for k in range(2):
+                z = (rhs[n, k] - a * mass[n] * dv[n, k]) * inv_c[n]
+                vb = v_old[n, k] + 0.5 * dv[n, k]
+                wd += dt * beta * vb * (y[n, k] + 0.5 * z)
+                vn = v_old[n, k] + dv[n, k]
+                ka += 0.5 * eta[n] * vn * (y[n, k] + kref[n, k] + z)
+        part[c, 0] = wd
+        part[c, 1] = ka
+    wd = 0.0
+    ka = 0.0
+    for c in range(n_chunks):
+        wd += part[c, 0]
+        ka += part[c, 1]
+    return wd, ka
+
+
 class ExplicitSolver:
     """Central differences with mass-proportional damping ``damping`` = alpha [1/s] of
-    the absolute velocity or of the velocity relative to the affine flow."""
+    the absolute velocity or of the velocity relative to the affine flow; with
+    ``rayleigh_beta`` [s] the stiffness-proportional term too, and with ``dt`` [s] > 0 a
+    fixed step, made stable by selective mass scaling where it exceeds the lumped-mass
+    stable step (module docstring)."""
 
     def __init__(self, damping: float = 0.0, damping_reference: str = "absolute", dt_safety: float = 0.8,
-                 dt_update_every: int = 100):
+                 dt_update_every: int = 100, rayleigh_beta: float = 0.0, dt: float = 0.0):
         if damping_reference not in ("absolute", "affine"):
             raise ScenarioError(f"solver.damping_reference: 'absolute' or 'affine' (got {damping_reference!r})")
+        if not (rayleigh_beta >= 0.0 and dt >= 0.0):
+            raise ScenarioError(f"solver.rayleigh_beta and solver.dt: >= 0 (got {rayleigh_beta}, {dt})")
         self.damping = float(damping)
         self.damping_reference = damping_reference
         self.dt_safety = float(dt_safety)
         self.dt_update_every = int(dt_update_every)
+        self.rayleigh_beta = float(rayleigh_beta)
+        self.fixed_dt = float(dt)
+        #: per-body operators (built on the first step of an assembly, :meth:`bodies`)
+        self._bodies: dict[int, "_BodyOps"] = {}
+
+    @property
+    def per_body(self) -> bool:
+        """True when the step needs the per-body operators (beta or a fixed step)."""
+        return self.rayleigh_beta > 0.0 or self.fixed_dt > 0.0
+
+    def bodies(self, asm: FemAssembly) -> "_BodyOps":
+        """The per-body operators of ``asm`` (template, factor, eta), built once."""
+        ops = self._bodies.get(id(asm))
+        if ops is None or ops.asm is not asm:
+            ops = self._bodies[id(asm)] = _BodyOps(asm, self)
+        return ops
 
     def stable_dt(self, asm: FemAssembly, state: FemState) -> float:
-        """Critical central-difference step of the current configuration times safety."""
+        """Critical central-difference step of the current configuration times safety
+        (the lumped-mass step), or the fixed step."""
+        if self.fixed_dt > 0.0:
+            return self.fixed_dt
         return asm.stable_dt(state.kinematics.x, self.dt_safety)
 
     def reference_velocity(self, asm: FemAssembly, state: FemState, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -178,7 +274,11 @@ class ExplicitSolver:
         kin, bd, fo, en, clock = state.kinematics, state.boundary, state.forces, state.energy, state.clock
         # 1. the stable step (every dt_update_every steps)
         if clock.dt == 0.0 or (self.dt_update_every > 0 and clock.step % self.dt_update_every == 0):
-            clock.dt = self.stable_dt(asm, state)
+            dt = self.stable_dt(asm, state)
+            # the per-body factor depends on dt: keep the step until the stable step falls
+            # below it (then 0.95 of it), instead of refactoring every dt_update_every steps
+            if not self.per_body or clock.dt == 0.0 or dt < clock.dt:
+                clock.dt = dt if not self.per_body or self.fixed_dt > 0.0 else 0.95 * dt
         dt = clock.dt
         a = self.damping
         # 2. the damping reference field, 3. velocities and positions from the forces at x(n)
@@ -187,7 +287,18 @@ class ExplicitSolver:
         x_old = kin.x
         v_new = np.empty_like(v_old)
         x_new = np.empty_like(x_old)
-        explicit_update(x_old, v_old, fo.f_int, fo.f_con, asm.mass, dt, a, ra, rb, x_new, v_new)
+        if self.per_body:
+            ops = self.bodies(asm)
+            ops.prepare(dt, state)
+            cs = ops.template.frames(x_old)
+            w = v_old - (ra + rb * x_old) if (ra.any() or rb.any()) else v_old
+            y = ops.template.matvec(w, cs)
+            rhs = np.empty_like(v_old)
+            body_rhs(x_old, v_old, fo.f_int, fo.f_con, asm.mass, dt, a, self.rayleigh_beta, ra, rb, y, rhs)
+            dv = ops.template.solve(ops.factor, rhs, cs)
+            body_update(x_old, v_old, dv, dt, x_new, v_new)
+        else:
+            explicit_update(x_old, v_old, fo.f_int, fo.f_con, asm.mass, dt, a, ra, rb, x_new, v_new)
         kin.x = x_new
         # 4. the walls and the cell to t(n+1)
         wall_disp = asm.move_walls(state, dt)
@@ -202,6 +313,12 @@ class ExplicitSolver:
         t = asm.trial
         wi, wd, ke, kf = step_energies(x_old, x_new, v_old, v_new, fi, t["f_int"], asm.mass, dt, a, ra, rb,
                                        ENERGY_CHUNKS)
+        if self.per_body:
+            kref = ops.template.matvec(ra + rb * x_old, cs) if (ra.any() or rb.any()) else np.zeros_like(y)
+            wb, ka = body_energies(v_old, dv, rhs, y, kref, asm.mass, ops.factor.a, ops.inv_c, ops.eta, self.rayleigh_beta,
+                                   dt, ENERGY_CHUNKS)
+            wd += wb
+            en.kinetic_added = ka
         en.energy_damping += wd
         en.energy_internal_work += wi
         dcell = bd.cell - cell_old
@@ -212,4 +329,91 @@ class ExplicitSolver:
         clock.step += 1
         if not np.isfinite(ke) or not np.isfinite(en.stored):
             raise SimulationError(f"step {clock.step}: the explicit solution diverged (non-finite energy); "
-                                  "lower solver.dt_safety or raise the damping")
+                                  + ("lower solver.dt or solver.dt_safety" if self.fixed_dt > 0 else
+                                     "lower solver.dt_safety or raise the damping"))
+
+
+class _BodyOps:
+    """The per-body operators of one assembly for an :class:`ExplicitSolver`: the
+    template (:class:`~grainpress.fem.bodies.BodyTemplate`), eta_min (the smallest body's
+    selective mass scaling), c, the factor of A0 for the current step, and per node
+    eta_b and 1/(c r_b^2)."""
+
+    def __init__(self, asm: FemAssembly, solver: ExplicitSolver):
+        self.asm = asm
+        self.solver = solver
+        self.template = BodyTemplate(asm.mesh, asm.mass, asm.material)
+        self.dt = -1.0
+        self.factor = None
+        self.eta_min = 0.0
+
+    def boundary_springs(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(kn, kt, r) of the smallest body: 4 eps l normal and tangential on each of its
+        boundary nodes (see the module docstring), and its radius."""
+        asm, T = self.asm, self.template
+        b = int(np.argmin(T.radius))
+        nbn = T.boundary.size
+        l0 = asm.l0[b * nbn:(b + 1) * nbn]
+        return 4.0 * asm.eps_n * l0, 4.0 * asm.eps_t * l0, float(T.radius[b])
+
+    def required_eta(self, dt: float) -> float:
+        """The smallest eta with dt omega_max(eta) <= 2 dt_safety for the smallest body
+        (0 when the lumped mass already meets it); raises
+        :class:`~grainpress.errors.ScenarioError` when no eta can (a contact spring on a
+        soft surface mode: lower solver.dt, contact.penalty or contact.tangential_ratio)."""
+        kn, kt, r = self.boundary_springs()
+        T = self.template
+        target = 2.0 * self.solver.dt_safety / dt
+        if T.max_omega(r, 0.0, kn, kt) <= target:
+            return 0.0
+        lo, hi = 1e-3 * dt * dt, 1e4 * dt * dt
+        if T.max_omega(r, hi, kn, kt) > target:
+            best = 2.0 * self.solver.dt_safety / T.max_omega(r, hi, kn, kt)
+            raise ScenarioError(
+                f"solver.dt = {dt:.3g} s cannot be made stable by selective mass scaling with contact.penalty = "
+                f"{self.asm.contact.penalty:g} and contact.tangential_ratio = {self.asm.contact.tangential_ratio:g}: "
+                f"at most about {best:.3g} s; lower solver.dt, contact.penalty or contact.tangential_ratio")
+        for _ in range(40):  # bisection in log eta, to 1 %
+            mid = np.sqrt(lo * hi)
+            if T.max_omega(r, mid, kn, kt) <= target:
+                hi = mid
+            else:
+                lo = mid
+            if hi / lo < 1.01:
+                break
+        return float(hi)
+
+    def prepare(self, dt: float, state: FemState) -> None:
+        """The factor of A0 for the step dt (rebuilt when dt changes)."""
+        if dt == self.dt:
+            return
+        s, T = self.solver, self.template
+        if s.fixed_dt > 0.0 and self.dt < 0.0:
+            self.eta_min = self.required_eta(dt)
+        half_beta = 0.5 * s.rayleigh_beta * dt
+        r_min = float(T.radius.min())
+        c = (self.eta_min + half_beta) / (r_min * r_min)
+        self.factor = T.factor(1.0 + 0.5 * s.damping * dt, c)
+        r2 = np.repeat(T.radius * T.radius, T.npn)
+        # c = 0 (no beta, no added mass needed): A_b = a M_b, and K dv is not needed
+        self.inv_c = 1.0 / (c * r2) if c > 0.0 else np.zeros_like(r2)
+        self.eta = c * r2 - half_beta
+        self.dt = dt
+
+    def added_mass_report(self) -> dict[str, float]:
+        """eta of the smallest and largest body [s^2], and the relative frequency shift
+        of the template's lowest deformation mode at the largest eta_b r_min^2/r_b^2
+        (the same for every body: their modes scale as 1/r)."""
+        if self.factor is None:
+            return {}
+        T = self.template
+        r = T.radius
+        eta_b = self.factor.c * r * r - 0.5 * self.solver.rayleigh_beta * self.dt
+        rel = float(np.max(eta_b / (r * r)))  # eta per unit r^2: what the lowest mode sees
+        K = T.K0.toarray()
+        M = np.diag(np.repeat(T.m0, 2))
+        import scipy.linalg as sl  # noqa: PLC0415
+        w0 = np.sqrt(np.sort(np.abs(sl.eigh(K, M, eigvals_only=True)))[3])
+        w1 = np.sqrt(np.sort(np.abs(sl.eigh(K, M + rel * K, eigvals_only=True)))[3])
+        return {"sms_eta_min": float(eta_b.min()), "sms_eta_max": float(eta_b.max()),
+                "sms_lowest_mode_shift": float(w1 / w0 - 1.0)}

@@ -145,8 +145,19 @@ class FemSolverTable(Model):
     mass_scaling: float = Field(1.0, ge=1, description="factor on every density (explicit) [-]")
     target_dt: float = Field(0.0, ge=0, description="raise element densities so that the stable step reaches this (explicit; 0 = off) [s]")
     dt_safety: float = Field(0.8, gt=0, le=1, description="fraction of the critical step (explicit) [-]")
+    rayleigh_beta: float = Field(0.0, ge=0, le=1.0, description="stiffness-proportional Rayleigh damping beta K (explicit; implicit per body, the co-rotated stiffness at rest; the neo-Hookean study's 1e-4) [s]")
+    dt: float = Field(0.0, ge=0, le=1.0, description="fixed explicit step; above the lumped-mass stable step the deformation modes get selective mass scaling, rigid-body modes none (0 = the lumped-mass stable step) [s]")
     load_step: float = Field(0.1, gt=0, description="duration of one implicit load step [s]")
     regularization: float = Field(1e-4, ge=0, description="implicit numerical viscosity over mu0 [-]")
+
+    @model_validator(mode="after")
+    def _per_body(self):
+        if (self.rayleigh_beta > 0 or self.dt > 0) and self.type != "explicit":
+            raise ValueError("rayleigh_beta and dt apply to type = 'explicit' (the implicit solver is quasi-static)")
+        if self.dt > 0 and self.target_dt > 0:
+            raise ValueError("dt (a fixed step with selective mass scaling) and target_dt (element-wise density "
+                             "scaling) exclude each other: set one of them to 0")
+        return self
 
 
 class FemLoadingTable(Model):
@@ -212,7 +223,7 @@ class FemScenario(StepCountedScenario):
         mu = m.young / (2.0 * (1.0 + m.poisson))
         lam = m.young * m.poisson / ((1.0 + m.poisson) * (1.0 - 2.0 * m.poisson))
         c = math.sqrt((lam + 2.0 * mu) / (m.density * s.mass_scaling))
-        return s.dt_safety * max(h / c, s.target_dt)
+        return max(s.dt_safety * max(h / c, s.target_dt), s.dt)
 
     def _steps_problem(self) -> str | None:
         s, geo, load, m = self.solver, self.geometry, self.loading, self.material
@@ -233,7 +244,7 @@ class FemScenario(StepCountedScenario):
             how = (f"explicit steps of at most {dt:.3g} s: solver.dt_safety = {s.dt_safety:g} x the critical step of "
                    f"the mesh (geometry.n_triangles = {geo.n_triangles}, the disk size, material.young = "
                    f"{m.young:g} Pa, material.poisson = {m.poisson:g}, material.density = {m.density:g} kg/m3, "
-                   f"solver.mass_scaling, solver.target_dt)")
+                   f"solver.mass_scaling, solver.target_dt, solver.dt)")
         msg = limits.steps_error(field, t / dt, f"loading to {target} at {speed} = "
                                  f"{load.wall_velocity if speed.endswith('velocity') else load.strain_rate:g} takes at "
                                  f"least {t:.3g} s (capped by loading.max_time) in {how}",
@@ -311,11 +322,15 @@ class FemEngine:
                                            preparation=geo.preparation,
                                            preparation_packing_fraction=geo.preparation_packing_fraction)
         s = sc.solver
-        self.explicit = ExplicitSolver(s.damping, s.damping_reference, s.dt_safety)
+        self.explicit = ExplicitSolver(s.damping, s.damping_reference, s.dt_safety, rayleigh_beta=s.rayleigh_beta,
+                                       dt=s.dt)
         self.implicit = ImplicitSolver(s.regularization)
         self.assembly = FemAssembly(mesh, mat, contact, walls, mass_scaling=s.mass_scaling, target_dt=s.target_dt,
                                     cell_strain_rate=load.strain_rate if mesh.cell is not None else 0.0)
         self.state = self.assembly.initial_state()
+        if s.type == "explicit" and self.explicit.per_body:  # the template check and eta, before any step
+            ops = self.explicit.bodies(self.assembly)
+            ops.prepare(self.explicit.stable_dt(self.assembly, self.state), self.state)
         #: the same parts as one object (scripts and tests drive it directly)
         self.system = FemSystem.from_parts(self.assembly, self.state, self.explicit, self.implicit)
         self.mesh_report = mesh_quality(mesh.points, mesh.triangles)
@@ -545,7 +560,11 @@ class FemEngine:
                "max_stress": float(curve[:, 1].max()), "energy_external": e["external"],
                "energy_stored": e["stored"], "energy_viscous": e["viscous"], "energy_frictional": e["frictional"],
                "energy_damping": e["damping"], "energy_balance_error": e["balance_error"],
-               "mesh_min_angle_deg": self.mesh_report["min_angle_deg"]}
+               "mesh_min_angle_deg": self.mesh_report["min_angle_deg"],
+               "added_mass_fraction": float(a.added_mass_fraction), "rayleigh_alpha": float(self.explicit.damping),
+               "rayleigh_beta": float(self.explicit.rayleigh_beta)}
+        if self.scenario.solver.type == "explicit" and self.explicit.per_body and st.clock.step > 0:
+            out.update(self.explicit.bodies(a).added_mass_report())
         if self.scenario.geometry.type == "disk_between_plates":
             # no container, so no packing fraction: the plates' force and travel instead
             del out["final_packing_fraction"]

@@ -45,8 +45,8 @@ class FemSystem:
                  target_dt: float = 0.0, dt_safety: float = 0.8, dt_update_every: int = 100,
                  cell_strain_rate: float = 0.0, regularization: float = 1e-4,
                  locking_reference: bool = False, damping_reference: str = "absolute",
-                 parallel_min_elements: int = PARALLEL_MIN_ELEMENTS):
-        explicit = ExplicitSolver(damping, damping_reference, dt_safety, dt_update_every)
+                 parallel_min_elements: int = PARALLEL_MIN_ELEMENTS, rayleigh_beta: float = 0.0, dt: float = 0.0):
+        explicit = ExplicitSolver(damping, damping_reference, dt_safety, dt_update_every, rayleigh_beta, dt)
         implicit = ImplicitSolver(regularization)
         asm = FemAssembly(mesh, material, contact, walls, mass_scaling=mass_scaling, target_dt=target_dt,
                           cell_strain_rate=cell_strain_rate, locking_reference=locking_reference,

@@ -26,8 +26,8 @@ from ..errors import ScenarioError
 from . import contact as C
 
 #: version of the checkpoint layout below (1: the first with a version; the checkpoints
-#: before it, without one, are version 0)
-STATE_VERSION = 1
+#: before it, without one, are version 0; 2: Energies.kinetic_added)
+STATE_VERSION = 2
 VERSION_KEY = "fem_state_version"
 
 
@@ -112,8 +112,10 @@ class Energies:
     work of the internal forces; frictional; damping: of the mass-proportional damping, or
     of the implicit regularization), the current
     stored (elastic) and contact (penalty and stick springs) energies, the initial stored +
-    contact energy, and kinetic_fluctuation, the kinetic energy relative to the explicit
-    damping reference field after the last explicit step."""
+    contact energy, kinetic_fluctuation, the kinetic energy relative to the explicit
+    damping reference field after the last explicit step, and kinetic_added, the part
+    1/2 sum_b eta_b v^T K_b v of the kinetic energy that selective mass scaling adds
+    (zero without it)."""
 
     energy_external: float = 0.0
     energy_internal_work: float = 0.0
@@ -123,6 +125,7 @@ class Energies:
     contact_energy: float = 0.0
     initial_energy: float = 0.0
     kinetic_fluctuation: float = 0.0
+    kinetic_added: float = 0.0
 
 
 #: the accumulated works, fields energy_<key> of Energies (the others are values of the

@@ -398,7 +398,7 @@ class FemAssembly:
              "frictional": en.energy_frictional, "damping": en.energy_damping}
         e["stored"] = en.stored
         e["contact"] = en.contact_energy
-        e["kinetic"] = self.kinetic_energy(state)
+        e["kinetic"] = self.kinetic_energy(state) + en.kinetic_added
         e["kinetic_fluctuation"] = en.kinetic_fluctuation  # relative to the damping reference field
         e["viscous"] = e["internal_work"] - en.stored
         e["balance_error"] = e["external"] + en.initial_energy - (e["internal_work"] + e["contact"] + e["kinetic"]
