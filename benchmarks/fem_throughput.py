@@ -16,11 +16,23 @@ Cases (issue 7):
   at half the wall speed and reports the largest relative difference of the stress
   above the jamming point (stress > 1e-3 E) at equal packing fraction.
 
+* ``box_paper`` (``--case box-paper``) -- the neo-Hookean study's system as the paper ran it,
+  ``scenarios/neohookean/compaction_400.toml``: 400 disks of about 400 triangles, real
+  masses, Rayleigh alpha = 35 1/s and beta = 1e-4 s (beta implicit per body), a fixed step
+  with selective mass scaling, mu_f 0.2, frictionless walls, 0.035 m/s from 0.80 to 0.98
+  (target: <= 45 min on two idle cores, issue 19).  Keys: case, n_elements,
+  added_mass_fraction (of the translational mass: 0), rayleigh_alpha, rayleigh_beta, dt,
+  ns_per_element_step, wall_s, completed, and ``breakdown_ms``: the time of one step's
+  parts (internal forces, contact, per-body matvec and solve, the rest), each timed over
+  20 calls on the last state; with ``--max-steps N`` also estimated_wall_s (the full
+  loading at the mean cost per step so far: contacts multiply as the packing densifies,
+  so it is a lower bound).  ``--scenario`` runs another file the same way.
+
 Keys: case, n_elements, steps, element_updates_per_s, ns_per_element_step (wall time per
 element per step, contact, output and Python overhead included), wall_s, threads, and
 case-specific results.  Usage::
 
-    PYTHONPATH=src python benchmarks/fem_throughput.py [--reduced] [--case small|lattice|box|all] [--threads N]
+    PYTHONPATH=src python benchmarks/fem_throughput.py [--reduced] [--case small|lattice|box|box-paper|all] [--threads N]
         [--quasistatic] [--max-steps N] [--damping-reference affine|absolute] [--target-dt S]
         [--mass-scaling S] [--n-particles N] [--n-triangles N] [--phi-start PHI] [--phi-target PHI]
         [--damping ALPHA] [--wall-velocity V] [--curves FILE.npz]
@@ -181,6 +193,86 @@ def box_case(reduced: bool, threads: int, velocity: float = 0.035, max_steps: in
     return out, np.array(curve)
 
 
+def step_breakdown(eng, repeats: int = 20) -> dict:
+    """Milliseconds per call of a step's parts on the engine's current state: the internal
+    forces, the contact search and forces, the per-body product and solve (if used), the
+    whole step, and what is left of it."""
+    from grainpress.fem.elements import internal_forces
+
+    a, st, sol = eng.assembly, eng.state, eng.explicit
+    x = st.kinematics.x
+    w, m, h = a.work, a.material, st.history
+    ge, gc, ke, kc = a.prony(st.clock.dt)
+    f = np.empty_like(x)
+
+    def timed(fn):
+        fn()
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            fn()
+        return (time.perf_counter() - t0) / repeats * 1e3
+
+    out = {}
+    with a.threads():
+        out["internal_forces"] = timed(lambda: internal_forces(
+            x, a._tri_i, a.grad0, a.A0, a.V0, a.node_ptr, a._node_elem_i, a._node_local_i, a.mat, m.g, ge, gc, h.Qd,
+            h.S, m.k, ke, kc, h.QH, h.tH, f, w["Qd"], w["S"], w["QH"], w["tH"], w["stress"], w["Je"], w["Jn"], w["pn"],
+            w["fe"], w["gx"], w["Ae"], w["we"], 64))
+        full = timed(lambda: a.evaluate(st, x, x, st.clock.dt, np.zeros_like(st.boundary.wall_point)))
+        out["contact"] = full - out["internal_forces"]
+        if sol.per_body:
+            T = sol.bodies(a).template
+            cs = T.frames(x)
+            v = st.kinematics.v.copy()
+            out["body_matvec"] = timed(lambda: T.matvec(v, cs))
+            out["body_solve"] = timed(lambda: T.solve(sol.bodies(a).factor, v, cs))
+    snap = st.to_checkpoint()
+    step = timed(lambda: sol.step(a, st))
+    st.load_checkpoint(snap)
+    out["step"] = step
+    out["rest"] = step - sum(v for k, v in out.items() if k != "step")
+    return {k: round(v, 3) for k, v in out.items()}
+
+
+def paper_case(path: str, threads: int, max_steps: int = 0) -> dict:
+    """The paper's system from a scenario file (``box_paper``, module docstring)."""
+    from grainpress.scenario import load_scenario
+
+    t0 = time.perf_counter()
+    sc = load_scenario(path)
+    sc.run.threads = threads
+    eng = sc.build()
+    build_s = time.perf_counter() - t0
+    eng.advance(1)  # compile outside the timing
+    load0 = os.getloadavg()[0]
+    t0, c0 = time.perf_counter(), time.process_time()
+    while not eng.finished and (max_steps <= 0 or eng.step < max_steps):
+        eng.advance(200 if max_steps <= 0 else min(200, max_steps - eng.step))
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    steps = eng.step - 1
+    ne = eng.assembly.n_elements
+    summ = eng.summary()
+    out = {"case": "box_paper", "scenario": path, "n_elements": ne, "n_particles": eng.assembly.mesh.n_particles,
+           "added_mass_fraction": float(eng.assembly.added_mass_fraction),
+           "rayleigh_alpha": eng.explicit.damping, "rayleigh_beta": eng.explicit.rayleigh_beta,
+           "dt": float(eng.state.clock.dt), "steps": steps, "ns_per_element_step": wall / (ne * steps) * 1e9,
+           "ns_per_element_step_cpu": cpu / (ne * steps) * 1e9, "wall_s": wall, "cpu_s": cpu,
+           "completed": bool(eng.finished), "threads": numba.get_num_threads(),
+           "final_packing_fraction": float(eng._packing_fraction()),
+           "energy_balance_error_rel": summ["energy_balance_error"] / max(summ["energy_external"], 1e-300),
+           "build_s": build_s, "loadavg_1min_start": load0, "loadavg_1min_end": os.getloadavg()[0]}
+    for k in ("sms_eta_min", "sms_eta_max", "sms_lowest_mode_shift"):
+        if k in summ:
+            out[k] = summ[k]
+    if not eng.finished:
+        load = eng.scenario.loading
+        total = eng.height0 * (1 - eng._curve[0][0] / load.target_packing_fraction) / (load.wall_velocity * eng.state.clock.dt)
+        out["estimated_total_steps"] = float(total)
+        out["estimated_wall_s"] = float(wall / steps * total)
+    out["breakdown_ms"] = step_breakdown(eng)
+    return out
+
+
 def quasistatic_bins(c1: np.ndarray, c2: np.ndarray, threshold: float, width: float = 0.005) -> list:
     """Rows [bin start, mean stress run 1, mean stress run 2, relative difference] of the
     packing-fraction bins from the jamming point (first bin whose mean stress of run 2
@@ -218,7 +310,9 @@ def quasistatic_difference(c1: np.ndarray, c2: np.ndarray, threshold: float, wid
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reduced", action="store_true", help="small box case (40 disks, 100 triangles each)")
-    ap.add_argument("--case", choices=["lattice", "box", "small", "all"], default="all")
+    ap.add_argument("--case", choices=["lattice", "box", "small", "box-paper", "all"], default="all")
+    ap.add_argument("--scenario", default="scenarios/neohookean/compaction_400.toml",
+                    help="box-paper case: the scenario file")
     ap.add_argument("--threads", type=int, default=0, help="numba threads (0 = all)")
     ap.add_argument("--quasistatic", action="store_true", help="repeat the box at half speed, compare the curves")
     ap.add_argument("--max-steps", type=int, default=0, help="stop the box case after N steps and extrapolate")
@@ -241,6 +335,8 @@ def main() -> None:
         print(json.dumps(small_case(a.threads)), flush=True)
     if a.case in ("lattice", "all"):
         print(json.dumps(lattice_case(a.threads)), flush=True)
+    if a.case == "box-paper":
+        print(json.dumps(paper_case(a.scenario, a.threads, a.max_steps)), flush=True)
     if a.case in ("box", "all"):
         kw = dict(damping_reference=a.damping_reference, target_dt=a.target_dt, n_particles=a.n_particles,
                   n_triangles=a.n_triangles, mass_scaling=a.mass_scaling, phi_start=a.phi_start, damping=a.damping,
