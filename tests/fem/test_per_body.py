@@ -153,13 +153,12 @@ def _oscillation(t, f, window=1e-3):
 def test_what_beta_changes_on_one_disk(plate_runs):
     """What beta changes on one disk pressed at 0.05 m/s (not quasi-static: the disk rings
     at its lowest modes, ~5 kHz): it damps the ringing (the force's RMS about its 1 ms
-    running mean falls by more than half; measured 0.9 -> 0.3 N/m) and dissipates ten
+    running mean falls by more than half; measured 1.40 -> 0.26 N/m) and dissipates ten
     times alpha's work, while the mean force stays within 5 % (measured -3.7 % at 4.8 %
     strain)."""
     a, t0, f0 = plate_runs["alpha"]
     b, t1, f1 = plate_runs["beta"]
     ra, rb = _oscillation(t0, f0), _oscillation(t1, f1)
-    print("oscillation rms alpha / beta", ra, rb)
     assert rb < 0.5 * ra
     late = np.interp(0.0119, t1, f1) / np.interp(0.0119, t0, f0) - 1.0
     assert abs(late) < 0.05
