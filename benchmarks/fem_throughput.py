@@ -234,7 +234,7 @@ def step_breakdown(eng, repeats: int = 20) -> dict:
     return {k: round(v, 3) for k, v in out.items()}
 
 
-def paper_case(path: str, threads: int, max_steps: int = 0) -> dict:
+def paper_case(path: str, threads: int, max_steps: int = 0, curves: str = "") -> dict:
     """The paper's system from a scenario file (``box_paper``, module docstring)."""
     from grainpress.scenario import load_scenario
 
@@ -269,6 +269,8 @@ def paper_case(path: str, threads: int, max_steps: int = 0) -> dict:
         total = eng.height0 * (1 - eng._curve[0][0] / load.target_packing_fraction) / (load.wall_velocity * eng.state.clock.dt)
         out["estimated_total_steps"] = float(total)
         out["estimated_wall_s"] = float(wall / steps * total)
+    if curves:  # the engine's load curve: packing fraction, top-wall stress [Pa], time, strain
+        np.savez(curves, curve=np.array(eng._curve))
     out["breakdown_ms"] = step_breakdown(eng)
     return out
 
@@ -336,7 +338,7 @@ def main() -> None:
     if a.case in ("lattice", "all"):
         print(json.dumps(lattice_case(a.threads)), flush=True)
     if a.case == "box-paper":
-        print(json.dumps(paper_case(a.scenario, a.threads, a.max_steps)), flush=True)
+        print(json.dumps(paper_case(a.scenario, a.threads, a.max_steps, a.curves)), flush=True)
     if a.case in ("box", "all"):
         kw = dict(damping_reference=a.damping_reference, target_dt=a.target_dt, n_particles=a.n_particles,
                   n_triangles=a.n_triangles, mass_scaling=a.mass_scaling, phi_start=a.phi_start, damping=a.damping,
