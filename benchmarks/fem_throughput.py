@@ -59,6 +59,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 
 import numba
@@ -248,6 +249,9 @@ def paper_case(path: str, threads: int, max_steps: int = 0, curves: str = "") ->
     t0, c0 = time.perf_counter(), time.process_time()
     while not eng.finished and (max_steps <= 0 or eng.step < max_steps):
         eng.advance(200 if max_steps <= 0 else min(200, max_steps - eng.step))
+        if eng.step % 10000 < 200:  # progress on stderr (the JSON line comes at the end)
+            print(f"step {eng.step} phi {eng._packing_fraction():.4f} wall {time.perf_counter() - t0:.0f} s",
+                  file=sys.stderr, flush=True)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     steps = eng.step - 1
     ne = eng.assembly.n_elements

@@ -44,6 +44,8 @@ import scipy.sparse as sp
 from numba import njit, prange
 
 from ..errors import ScenarioError
+from .mesh import assemble_disks
+from .system import FemAssembly
 
 #: bodies per block of the batched kernels (the inner loops vectorise over them; 64 was the
 #: fastest of 8-200 for 400 disks of 404 triangles, 3.3 ms per solve on one thread)
@@ -240,9 +242,6 @@ class BodyTemplate:
     scaling, ``solver.target_dt``)."""
 
     def __init__(self, mesh, mass: np.ndarray, material):
-        from .mesh import assemble_disks  # noqa: PLC0415 (mesh imports nothing of this module)
-        from .system import FemAssembly
-
         n = int(mesh.n_particles)
         P = int(mesh.points.shape[0])
         what = "solver.rayleigh_beta and solver.dt need every particle meshed from one template disk"

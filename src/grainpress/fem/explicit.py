@@ -53,6 +53,7 @@ ratio of kinetic to stored energy, recorded every step.  Raises
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg as sl
 from numba import njit, prange
 
 from ..errors import ScenarioError, SimulationError
@@ -412,7 +413,6 @@ class _BodyOps:
         rel = float(np.max(eta_b / (r * r)))  # eta per unit r^2: what the lowest mode sees
         K = T.K0.toarray()
         M = np.diag(np.repeat(T.m0, 2))
-        import scipy.linalg as sl  # noqa: PLC0415
         w0 = np.sqrt(np.sort(np.abs(sl.eigh(K, M, eigvals_only=True)))[3])
         w1 = np.sqrt(np.sort(np.abs(sl.eigh(K, M + rel * K, eigvals_only=True)))[3])
         return {"sms_eta_min": float(eta_b.min()), "sms_eta_max": float(eta_b.max()),
