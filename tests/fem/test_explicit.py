@@ -1,6 +1,5 @@
 """Explicit solver with rigid walls: a disk compressed between plates."""
 
-import numba
 import numpy as np
 import pytest
 
@@ -8,6 +7,7 @@ from grainpress.errors import SimulationError
 from grainpress.fem.materials import Material
 from grainpress.fem.mesh import assemble_disks
 from grainpress.fem.solvers import ContactSettings, FemSystem, Walls
+from thread_check import on_1_and_2_threads
 
 R = 0.01
 
@@ -86,18 +86,6 @@ def test_near_incompressibility_without_locking():
     assert np.all(flock[mid] > 1.08 * f495[mid])
 
 
-def _on_1_and_2_threads(run):
-    """``run()`` on one thread, then on two; numba is left on one thread."""
-    numba.set_num_threads(1)
-    a = run()
-    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
-    try:
-        b = run()
-    finally:
-        numba.set_num_threads(1)
-    return a, b
-
-
 def test_threads_give_bitwise_identical_results():
     """parallel_min_elements=0: the small mesh really runs on 2 threads (by default
     FemSystem runs meshes below PARALLEL_MIN_ELEMENTS on one thread).  The energies are
@@ -112,7 +100,7 @@ def test_threads_give_bitwise_identical_results():
         for _ in range(400):
             s.explicit_step()
         return s.x.copy(), s.wall_force.copy(), s.energies()
-    a, b = _on_1_and_2_threads(run)
+    a, b = on_1_and_2_threads(run)
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
     assert a[2]["stored"] > 0 and a[2]["damping"] != 0 and a[2]["kinetic_fluctuation"] > 0  # sums exercised
     assert a[2] == b[2]  # every energy bitwise equal
@@ -135,7 +123,7 @@ def test_threads_bitwise_identical_with_particle_contacts():
             s.explicit_step()
             npp = max(npp, int(np.sum(s.slot_code >= 0)))
         return s.x.copy(), s.wall_force.copy(), s.slot_rec.copy(), s.slot_code.copy(), npp, s.energies()
-    a, b = _on_1_and_2_threads(run)
+    a, b = on_1_and_2_threads(run)
     assert a[4] > 0  # particle-particle contact slots were active
     for u, w in zip(a[:4], b[:4]):
         assert np.array_equal(u, w)

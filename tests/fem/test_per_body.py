@@ -1,7 +1,6 @@
 """The per-body operators (fem/bodies.py) and the explicit solver's Rayleigh beta and
 selective mass scaling (fem/explicit.py): FEM engine issue 19, point 1."""
 
-import numba
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -12,6 +11,7 @@ from grainpress.fem.bodies import BodyTemplate
 from grainpress.fem.materials import Material
 from grainpress.fem.mesh import assemble_disks
 from grainpress.fem.solvers import ContactSettings, FemSystem, Walls
+from thread_check import on_1_and_2_threads
 
 #: the neo-Hookean study's material
 MAT = Material(4.485e5, 0.495, density=1180.0)
@@ -169,13 +169,7 @@ def test_threads_bitwise_identical_with_beta():
     def run():
         s, _, f = _plates(1e-4, 1e-5, duration=0.001, parallel_min_elements=0, n_triangles=100)
         return s.x.copy(), f, s.energies()
-    numba.set_num_threads(1)
-    a = run()
-    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
-    try:
-        b = run()
-    finally:
-        numba.set_num_threads(1)
+    a, b = on_1_and_2_threads(run)
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and a[2] == b[2]
 
 
