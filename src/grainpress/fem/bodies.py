@@ -86,11 +86,39 @@ def body_frames(x, Xc, m0, npn, cs):
         cs[b, 1] = np.sin(th)
 
 
+@njit(cache=True, inline="always")
+def _gather(v, cs, b, npn, rows, Z, w):
+    """Column w of Z: body b's vector v in its own frame (R_b^T v), dof d at row rows[d]."""
+    c = cs[b, 0]
+    s = cs[b, 1]
+    base = b * npn
+    for i in range(npn):
+        gx = v[base + i, 0]
+        gy = v[base + i, 1]
+        Z[rows[2 * i], w] = c * gx + s * gy
+        Z[rows[2 * i + 1], w] = -s * gx + c * gy
+
+
+@njit(cache=True, inline="always")
+def _scatter(Z, cs, scale, b, npn, rows, out, w):
+    """Body b's rows of out: scale[b] R_b times column w of Z (dof d at row rows[d])."""
+    c = cs[b, 0]
+    s = cs[b, 1]
+    f = scale[b]
+    base = b * npn
+    for i in range(npn):
+        lx = Z[rows[2 * i], w]
+        ly = Z[rows[2 * i + 1], w]
+        out[base + i, 0] = f * (c * lx - s * ly)
+        out[base + i, 1] = f * (s * lx + c * ly)
+
+
 @njit(cache=True, parallel=True)
 def body_matvec(v, cs, scale, indptr, indices, data, npn, out):
     """out_b = scale[b] R_b K0 R_b^T v_b for every body b (K0 in CSR, dof 2 i + k)."""
     nb = cs.shape[0]
     nd = 2 * npn
+    rows = np.arange(nd)
     nblk = (nb + W - 1) // W
     for blk in prange(nblk):
         b0 = blk * W
@@ -98,14 +126,7 @@ def body_matvec(v, cs, scale, indptr, indices, data, npn, out):
         Z = np.zeros((nd, W))
         Y = np.zeros((nd, W))
         for w in range(nw):
-            c = cs[b0 + w, 0]
-            s = cs[b0 + w, 1]
-            base = (b0 + w) * npn
-            for i in range(npn):
-                gx = v[base + i, 0]
-                gy = v[base + i, 1]
-                Z[2 * i, w] = c * gx + s * gy
-                Z[2 * i + 1, w] = -s * gx + c * gy
+            _gather(v, cs, b0 + w, npn, rows, Z, w)
         for r in range(nd):
             yr = Y[r]
             for p in range(indptr[r], indptr[r + 1]):
@@ -114,15 +135,7 @@ def body_matvec(v, cs, scale, indptr, indices, data, npn, out):
                 for w in range(nw):
                     yr[w] += a * zj[w]
         for w in range(nw):
-            c = cs[b0 + w, 0]
-            s = cs[b0 + w, 1]
-            f = scale[b0 + w]
-            base = (b0 + w) * npn
-            for i in range(npn):
-                lx = Y[2 * i, w]
-                ly = Y[2 * i + 1, w]
-                out[base + i, 0] = f * (c * lx - s * ly)
-                out[base + i, 1] = f * (s * lx + c * ly)
+            _scatter(Y, cs, scale, b0 + w, npn, rows, out, w)
 
 
 @njit(cache=True, parallel=True)
@@ -138,14 +151,7 @@ def body_solve(rhs, cs, scale, iperm, colptr, rowidx, lval, inv_diag, npn, out):
         nw = min(W, nb - b0)
         Z = np.zeros((nd, W))
         for w in range(nw):
-            c = cs[b0 + w, 0]
-            s = cs[b0 + w, 1]
-            base = (b0 + w) * npn
-            for i in range(npn):
-                gx = rhs[base + i, 0]
-                gy = rhs[base + i, 1]
-                Z[iperm[2 * i], w] = c * gx + s * gy
-                Z[iperm[2 * i + 1], w] = -s * gx + c * gy
+            _gather(rhs, cs, b0 + w, npn, iperm, Z, w)
         for j in range(nd):  # L y = z
             zj = Z[j]
             dj = inv_diag[j]
@@ -168,15 +174,7 @@ def body_solve(rhs, cs, scale, iperm, colptr, rowidx, lval, inv_diag, npn, out):
             for w in range(nw):
                 zj[w] = (zj[w] - acc[w]) * dj
         for w in range(nw):
-            c = cs[b0 + w, 0]
-            s = cs[b0 + w, 1]
-            f = scale[b0 + w]
-            base = (b0 + w) * npn
-            for i in range(npn):
-                lx = Z[iperm[2 * i], w]
-                ly = Z[iperm[2 * i + 1], w]
-                out[base + i, 0] = f * (c * lx - s * ly)
-                out[base + i, 1] = f * (s * lx + c * ly)
+            _scatter(Z, cs, scale, b0 + w, npn, iperm, out, w)
 
 
 def nested_dissection(X: np.ndarray, indptr: np.ndarray, indices: np.ndarray, leaf: int = 12) -> np.ndarray:
